@@ -89,15 +89,18 @@
     </body>
   </worldbody>
 
-  <!-- The contacts that matter: each foot and the trunk with the floor. Foot solref
-       (0.0214, 1.595) is MuJoCo's mix of the calibrated foot (0.0228, 2.1893) and the
-       floor's default (0.02, 1); friction (1.1769, 1.1769, 0.005, 0.0001, 0.0001). -->
+  <!-- The contacts that matter: each foot with the floor. Foot solref (0.0214, 1.595) is
+       MuJoCo's mix of the calibrated foot (0.0228, 2.1893) and the floor's default (0.02, 1);
+       friction (1.1769, 1.1769, 0.005, 0.0001, 0.0001).
+       No trunk-floor pair: the trunk only meets the floor in a fall, and a fall ends the
+       set's gait (it is flagged); quadgait.sim detects it from the box's lowest corner.
+       The box-plane pair cost 4 of 8 contacts: without it a rollout ran 1.23x as fast, with
+       the same gait names, falls and speeds on the reference sweep (experiments/reference_check.py). -->
   <contact>
     <pair name="LF_floor" geom1="floor" geom2="LF_foot" condim="3" solref="0.0214 1.595" friction="1.1769 1.1769 0.005 0.0001 0.0001"/>
     <pair name="LH_floor" geom1="floor" geom2="LH_foot" condim="3" solref="0.0214 1.595" friction="1.1769 1.1769 0.005 0.0001 0.0001"/>
     <pair name="RF_floor" geom1="floor" geom2="RF_foot" condim="3" solref="0.0214 1.595" friction="1.1769 1.1769 0.005 0.0001 0.0001"/>
     <pair name="RH_floor" geom1="floor" geom2="RH_foot" condim="3" solref="0.0214 1.595" friction="1.1769 1.1769 0.005 0.0001 0.0001"/>
-    <pair name="trunk_floor" geom1="floor" geom2="trunk" condim="3" friction="1.1769 1.1769 0.005 0.0001 0.0001"/>
   </contact>
 
   <actuator>

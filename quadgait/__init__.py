@@ -4,12 +4,16 @@ Four half-center CPGs (Eqs. 1-7), PD-controlled legs (Eqs. 8-9), hip feedback (E
 and leg loading feedback, fused with MuJoCo MJX physics and vmapped over parameter sets.
 """
 
-from quadgait._version import __version__
-from quadgait.body import BODY_PARAMETERS, LEGS, Body, BodyBatch, default_body, load, variants
-from quadgait.cpg import CPGState
-from quadgait.errors import BodyError, ConfigError, ParameterError, QuadgaitError
-from quadgait.params import PARAMETER_INFO, TABLE1, Params, batch, grid, resolve_name, with_overrides
-from quadgait.sim import Recording, Rollout, SimConfig, make_rollout, simulate
+from quadgait import devices as _devices
+
+_devices.configure()  # one CPU device per core, before JAX starts its backend (quadgait.devices)
+
+from quadgait._version import __version__  # noqa: E402
+from quadgait.body import BODY_PARAMETERS, LEGS, Body, BodyBatch, default_body, load, variants  # noqa: E402
+from quadgait.cpg import CPGState  # noqa: E402
+from quadgait.errors import BodyError, ConfigError, ParameterError, QuadgaitError  # noqa: E402
+from quadgait.params import PARAMETER_INFO, TABLE1, Params, batch, grid, resolve_name, with_overrides  # noqa: E402
+from quadgait.sim import Recording, Rollout, SimConfig, make_rollout, simulate  # noqa: E402
 
 __all__ = [
     "__version__",

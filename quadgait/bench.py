@@ -304,21 +304,25 @@ def _best_time(call: Callable[[], Any], min_total: float = 1.0, max_calls: int =
     return best, calls
 
 
-def _warm_fused(fn: Any, body: Any, params: Any, seeds: np.ndarray) -> bool:
-    """Compile :func:`simulate`'s jitted ``fn`` for this shape without running it (ahead of time).
+def _warm_fused(runner: Any, body: Any, params: Any, seeds: np.ndarray) -> bool:
+    """Compile :func:`simulate`'s jitted rollout for this shape without running it (ahead of time).
 
-    ``fn.lower(...).compile()`` fills ``fn``'s in-process compilation cache, so the next
-    ``simulate`` call runs at once. False when that fails (a changed signature): the
-    caller then warms with a full call.
+    One device: ``lower(...).compile()`` of the runner's jitted call fills its in-process cache, so the
+    next ``simulate`` call runs at once. Several devices, or when that fails (a changed
+    signature): False, and the caller warms with a full call.
     """
     import jax.numpy as jnp
 
+    from quadgait import devices
     from quadgait.params import broadcast
 
+    if devices.count() > 1 or not hasattr(runner, "calls"):
+        return False
     try:
         size = len(seeds)
         home = jnp.asarray(np.broadcast_to(body.home_qpos, (size, body.home_qpos.shape[0])), jnp.float32)
-        fn.lower(broadcast(params, size), jnp.asarray(seeds.astype(np.uint32)), {}, home).compile()
+        args = (broadcast(params, size), np.asarray(seeds, np.uint32), {}, np.asarray(home))
+        runner.calls(args)[0].lower(*args).compile()
         return True
     except Exception as e:  # noqa: BLE001 - a changed signature: fall back to a full call
         _log(f"ahead-of-time warm failed ({type(e).__name__}: {e}); warming with a full call")
@@ -346,8 +350,12 @@ class _Fused:
         return simulate(self.params, seeds=self.seeds, body=self.body, config=self.config)
 
     def compile(self) -> float:
+        """Ahead-of-time compile; with several devices a full first call (compile + one run)."""
         t0 = time.perf_counter()
         self.warmed = self.fn is not None and _warm_fused(self.fn, self.body, self.params, self.seeds)
+        if not self.warmed:
+            self._call()
+            self.warmed = True
         return time.perf_counter() - t0
 
     def measure(self) -> dict[str, Any]:
@@ -409,7 +417,7 @@ class _Physics:
         def run(d: Any, u: Any) -> Any:
             return jax.lax.fori_loop(0, steps, lambda i, x: mjx.step(m, x.replace(ctrl=u[i])), d)
 
-        self.fn = jax.jit(jax.vmap(run))
+        self.single, self.parallel = jax.jit(jax.vmap(run)), jax.pmap(jax.vmap(run))
         d0 = mjx.make_data(m).replace(qpos=jnp.asarray(body.home_qpos, jnp.float32))
         self.data = jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x, (batch,) + x.shape), d0)
         shape = (batch, steps, m.nu)
@@ -417,20 +425,31 @@ class _Physics:
         if replay is not None:
             self.controls["replay"] = jnp.asarray(np.broadcast_to(replay[:steps], shape), d0.ctrl.dtype)
         self.compiled: Any = None
+        self.ready = False
+
+    def _call(self, u: Any) -> Any:
+        from quadgait import devices
+
+        return devices.map_batch(self.single, self.parallel, (self.data, u), self.batch)
 
     def compile(self) -> float:
+        """Ahead-of-time compile on one device; with several, a full first call (compile + one run)."""
+        from quadgait import devices
+
         t0 = time.perf_counter()
-        self.compiled = self.fn.lower(self.data, self.controls["zero"]).compile()
+        if devices.count() > 1:
+            self._call(self.controls["zero"])
+        else:
+            self.compiled = self.single.lower(self.data, self.controls["zero"]).compile()
+        self.ready = True
         return time.perf_counter() - t0
 
     def measure(self, name: str = "zero") -> dict[str, Any]:
-        import jax
-
-        if self.compiled is None:
+        if not self.ready:
             self.compile()
         u = self.controls[name]
         last: dict[str, Any] = {}
-        best, calls = _best_time(lambda: last.update(d=jax.block_until_ready(self.compiled(self.data, u))))
+        best, calls = _best_time(lambda: last.update(d=self._call(u)))
         qpos = np.asarray(last["d"].qpos)
         return {
             "steps_per_s": self.batch * self.steps / best,
@@ -610,6 +629,8 @@ def _machine() -> dict[str, Any]:
     import jax
     import mujoco
 
+    from quadgait.devices import DEVICE_BATCH_MAX
+
     try:
         from importlib.metadata import version
 
@@ -631,6 +652,8 @@ def _machine() -> dict[str, Any]:
         "mujoco": mujoco.__version__,
         "mujoco_mjx": mjx_version,
         "device": str(jax.devices()[0]),
+        "devices": jax.local_device_count(),  # the batch is split over these (quadgait.devices)
+        "device_batch_max": DEVICE_BATCH_MAX,
         "backend": jax.default_backend(),
         "loadavg_start": list(os.getloadavg()),
     }
@@ -886,7 +909,7 @@ def format_report(result: dict[str, Any]) -> str:
     na = float("nan")
     lines = [
         f"quadgait benchmark: {s['steps']} steps of {s['dt'] * 1e3:g} ms, solver {s['solver_iterations']}/"
-        f"{s['ls_iterations']}, {m['cpu_count']} CPUs, {m['device']}, jax {m['jax']}, mujoco {m['mujoco']}"
+        f"{s['ls_iterations']}, {m['cpu_count']} CPUs, {m['device']} x {m.get('devices', 1)} devices (<= {m.get('device_batch_max', '-')} sets each), jax {m['jax']}, mujoco {m['mujoco']}"
         + (" (quick: numbers not meaningful)" if s.get("quick") else ""),
         f"load average {m['loadavg_start'][0]:.1f} at start, {m.get('loadavg_end', [na])[0]:.1f} at end "
         "(rates are env-steps/s; compare ratios, not rates across runs)",

@@ -189,7 +189,7 @@ BODY_PARAMETERS: dict[str, str] = {
     "hip_x": "fore-aft distance of each hip from the trunk centre (m)",
     "hip_y": "lateral distance of each hip from the trunk centre (m)",
     "thigh_length": "upper segment length, hip to linear joint (m); start height follows",
-    "friction": "sliding friction of the feet and trunk with the floor",
+    "friction": "sliding friction of the feet with the floor",
     "contact_timeconst": "foot contact solref time constant (s)",
     "contact_dampratio": "foot contact solref damping ratio",
 }

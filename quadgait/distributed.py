@@ -19,10 +19,10 @@ makes, bit for bit, and it resumes the same way.
 What to expect per worker: a worker process compiles the sweep's rollout once per
 sweep shape (chunk size, duration, body), from its node's persistent JAX cache when it
 has one (``$QUADGAIT_CACHE`` or ~/.cache/quadgait/jax, as seen by the worker), then runs
-chunks back to back. A worker's throughput is about that of one local ``quadgait sweep``
-on the cores it gets: XLA on CPU spreads a batch over all cores of its node, so on CPU
-nodes ``num_cpus_per_task`` = cores per node (one worker per node) is usually best;
-with 1 (the default) several workers share a node's cores. Ray makes a fresh set of
+chunks back to back. A worker splits each chunk over as many CPU devices as the driver
+does (``QUADGAIT_CPU_DEVICES`` in its environment; :mod:`quadgait.devices`), so its
+numbers equal a local run's, and asks Ray for that many CPUs per chunk by default: on
+nodes with as many cores as the driver's machine, one chunk per node at a time. Ray makes a fresh set of
 worker processes for each sweep (each driver is its own job), so each sweep pays the
 compile (or cache load) once per worker.
 
@@ -46,6 +46,7 @@ import warnings
 from collections.abc import Iterator
 from typing import Any
 
+from quadgait import devices as devices_mod
 from quadgait._version import __version__
 from quadgait.errors import QuadgaitError
 from quadgait.sweep import ChunkMap, SweepError, SweepSpec
@@ -133,20 +134,24 @@ def _result(ray, ref, what: str, max_retries: int):
                          f"{type(e).__name__}: {_first_line(e)}") from None
 
 
-def ray_map_chunks(address: str, *, max_retries: int = 3, num_cpus_per_task: float = 1) -> ChunkMap:
+def ray_map_chunks(address: str, *, max_retries: int = 3, num_cpus_per_task: float | None = None) -> ChunkMap:
     """A ``map_chunks`` for :func:`quadgait.sweep.run_sweep` that runs each chunk as a Ray task.
 
     ``address``: ``"local"`` starts (and at the end stops) a Ray instance on this machine;
     anything else (``"auto"``, ``"HOST:PORT"``, ``"ray://HOST:PORT"``) connects to a
     running cluster. ``max_retries``: reruns of a chunk whose worker died (exceptions of
-    the chunk's own code are never retried). ``num_cpus_per_task``: Ray CPUs per chunk.
+    the chunk's own code are never retried). ``num_cpus_per_task``: Ray CPUs per chunk
+(default: this process's CPU device count, :func:`quadgait.devices.count`, which each
+worker also splits its chunk over, so that its numbers equal a local run's).
 
     Raises :class:`~quadgait.errors.QuadgaitError` at once when ray is not installed.
     """
     ray = _import_ray()
     if not (isinstance(max_retries, int) and max_retries >= 0):
         raise QuadgaitError(f"max_retries must be an integer >= 0, got {max_retries!r}")
-    if not num_cpus_per_task > 0:
+    device_count = devices_mod.count()
+    cpus = float(device_count) if num_cpus_per_task is None else num_cpus_per_task
+    if not cpus > 0:
         raise QuadgaitError(f"num_cpus_per_task must be > 0, got {num_cpus_per_task!r}")
 
     def map_chunks(spec: SweepSpec, blocks: list[tuple[int, Any]], body) -> Iterator[tuple[int, Any]]:
@@ -155,8 +160,11 @@ def ray_map_chunks(address: str, *, max_retries: int = 3, num_cpus_per_task: flo
         started = _connect(ray, address)
         pending: dict[Any, tuple[int, str]] = {}  # task -> (chunk index, description)
         try:
-            task = ray.remote(num_cpus=num_cpus_per_task, max_retries=max_retries, retry_exceptions=False)(
-                _run_on_worker)
+            # A worker splits its chunk over as many CPU devices as this process does
+            # (quadgait.devices): the same per-device shape, hence the same numbers.
+            devices = {"QUADGAIT_CPU_DEVICES": str(device_count)}
+            task = ray.remote(num_cpus=cpus, max_retries=max_retries, retry_exceptions=False,
+                              runtime_env={"env_vars": devices})(_run_on_worker)
             spec_ref = ray.put(spec.resolved())
             expect = (__version__, body.xml_hash if body is not None else None)
             try:

@@ -29,6 +29,7 @@ from typing import Any
 import jax
 import numpy as np
 
+from quadgait.cache import register_export_type
 from quadgait.errors import ParameterError
 
 __all__ = [
@@ -141,6 +142,9 @@ class Params:
             if info.positive and not np.all(value > 0):
                 raise ParameterError(f"parameter {label} must be > 0, got {_show(value)}")
         return self
+
+
+register_export_type(Params)  # rollout arguments: saved programs (quadgait.cache.exported)
 
 
 def _show(value: np.ndarray) -> str:

@@ -4,8 +4,9 @@ One control update per physics step (Euler, dt = 1 ms by default): read the hip 
 linear-joint lengths and leg loads from the MJX state, advance the CPG (Eqs. 1-7) with
 the feedback (Eq. 10 and feed2), pick swing/stance (DESIGN.md reading 3), compute the
 PD torques and forces (Eqs. 8-9), and step the physics. ``jax.lax.scan`` runs it over
-time and ``jax.vmap`` over parameter sets (and body variants); the whole batch is one
-jitted call.
+time and ``jax.vmap`` over parameter sets (and body variants); the batch is one jitted
+call on one device, or split over the CPU cores' devices with ``pmap``
+(:mod:`quadgait.devices`).
 
 Only what gait analysis needs is recorded, at ``record_interval`` over the final
 ``record_window`` seconds (:class:`Recording`); the MJX state history is never kept.
@@ -30,9 +31,10 @@ from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
+import mujoco
 import numpy as np
 
-from quadgait import control, cpg
+from quadgait import cache, control, cpg, devices
 from quadgait.body import Body, BodyBatch, default_body, mjx
 from quadgait.errors import ConfigError, ParameterError
 from quadgait.params import TABLE1, Params, batch_size, broadcast, take
@@ -148,6 +150,9 @@ class Recording(NamedTuple):
     qpos: jax.Array  # [nq] full MuJoCo qpos when SimConfig.record_qpos, else [0]
 
 
+cache.register_export_type(Recording)  # rollout results: saved programs (quadgait.cache.exported)
+
+
 class _State(NamedTuple):
     data: Any  # mjx.Data
     cpg: cpg.CPGState
@@ -155,6 +160,8 @@ class _State(NamedTuple):
     fell_time: jax.Array  # inf until the set falls
     diverged_time: jax.Array  # inf until the set's state goes non-finite
     work: jax.Array  # actuator work over the recording window, J (sum |tau dtheta| + |F dl|) dt
+    feet: jax.Array  # [4] foot normal forces read after the last step (N)
+    load: jax.Array  # [4] load signal read after the last step: the next step's feed2 input
 
 
 @dataclasses.dataclass(frozen=True)
@@ -240,19 +247,26 @@ def _make_step(body: Body, config: SimConfig, model: Any, params: Params):
     nu = body.mj_model.nu
     cos_tilt = math.cos(config.fall_tilt)
 
-    def load_signal(d):
+    trunk_geom = body.trunk_geom
+    trunk_box = body.mj_model.geom_type[trunk_geom] == mujoco.mjtGeom.mjGEOM_BOX
+    trunk_half = jnp.asarray(body.mj_model.geom_size[trunk_geom], jnp.float32)
+
+    def sense(d) -> tuple[jax.Array, jax.Array, jax.Array]:
+        """(foot normal forces [4], load signal [4], trunk on the floor) of a stepped state."""
         feet, trunk_load = foot_loads(body, d)
-        if config.load_signal == "knee_axial":
-            return jnp.maximum(d.actuator_force[knee_a], 0.0), trunk_load
-        return feet, trunk_load
+        load = jnp.maximum(d.actuator_force[knee_a], 0.0) if config.load_signal == "knee_axial" else feet
+        on_floor = trunk_load > CONTACT_FORCE_MIN  # 0 unless the model has a trunk-floor pair
+        if trunk_box:  # the box's lowest corner at or below the floor plane (z = 0)
+            lowest = d.geom_xpos[trunk_geom, 2] - jnp.sum(jnp.abs(d.geom_xmat[trunk_geom, 2, :]) * trunk_half)
+            on_floor = on_floor | (lowest <= 0.0)
+        return feet, load, on_floor
 
     def step(state: _State, in_window: jax.Array) -> _State:
         d = state.data
         theta, dtheta = d.qpos[hip_q], d.qvel[hip_v]
         length, dlength = d.qpos[knee_q], d.qvel[knee_v]
-        load, _ = load_signal(d)
         feed_e, feed1_f = control.hip_feedback(params, theta)  # Eq. (10)
-        feed_f = feed1_f + control.load_feedback(params, load)  # feed2 (DESIGN.md reading 5)
+        feed_f = feed1_f + control.load_feedback(params, state.load)  # feed2 (DESIGN.md reading 5)
         c = cpg.euler_step(state.cpg, params, feed_e, feed_f, dt)  # Eqs. (1)-(7)
         swing = cpg.in_swing(c)  # DESIGN.md reading 3
         tau = control.hip_torque(params, swing, theta, dtheta)  # Eq. (8)
@@ -260,36 +274,36 @@ def _make_step(body: Body, config: SimConfig, model: Any, params: Params):
         ctrl = jnp.zeros(nu, d.ctrl.dtype).at[hip_a].set(tau).at[knee_a].set(force)
         d_next = mjx.step(model, d.replace(ctrl=ctrl))
         t = state.time + dt
+        feet, load, trunk_on_floor = sense(d_next)  # read once: this step's fall check, the next step's feedback
 
         finite = (
             jnp.all(jnp.isfinite(d_next.qpos))
             & jnp.all(jnp.isfinite(d_next.qvel))
             & jnp.all(jnp.abs(d_next.qvel) < DIVERGED_SPEED)
             & jnp.all(jnp.stack([jnp.all(jnp.isfinite(x)) for x in c]))
+            & jnp.all(jnp.isfinite(load))
         )
         # A diverged set is frozen at its last finite state (faults stay local).
-        nxt = jax.tree_util.tree_map(
-            lambda new, old: jnp.where(finite, new, old), (d_next, c), (d, state.cpg)
+        d_kept, c_kept, feet, load, trunk_on_floor = jax.tree_util.tree_map(
+            lambda new, old: jnp.where(finite, new, old),
+            (d_next, c, feet, load, trunk_on_floor),
+            (d, state.cpg, state.feet, state.load, jnp.zeros((), bool)),
         )
-        d_kept = nxt[0]
         quat = d_kept.qpos[3:7]
         up_z = 1.0 - 2.0 * (quat[1] ** 2 + quat[2] ** 2)  # world z of the trunk's z axis
-        _, trunk_load = load_signal(d_kept)
-        fallen = (d_kept.qpos[2] < config.fall_height) | (up_z < cos_tilt) | (trunk_load > CONTACT_FORCE_MIN)
+        fallen = (d_kept.qpos[2] < config.fall_height) | (up_z < cos_tilt) | trunk_on_floor
         fell_time = jnp.where(fallen & jnp.isinf(state.fell_time), t, state.fell_time)
         diverged_time = jnp.where(~finite & jnp.isinf(state.diverged_time), t, state.diverged_time)
         power = jnp.sum(jnp.abs(tau * dtheta)) + jnp.sum(jnp.abs(force * dlength))  # W, both directions
         work = state.work + jnp.where(in_window & finite, power * dt, 0.0)
-        return _State(d_kept, nxt[1], t, fell_time, diverged_time, work)
+        return _State(d_kept, c_kept, t, fell_time, diverged_time, work, feet, load)
 
     def record(state: _State) -> Recording:
         d = state.data
-        load, _ = load_signal(d)
-        feet, _ = foot_loads(body, d)
         return Recording(
-            contact=feet > CONTACT_FORCE_MIN,
+            contact=state.feet > CONTACT_FORCE_MIN,
             swing=cpg.in_swing(state.cpg),
-            load=load,
+            load=state.load,
             trunk_pos=d.qpos[0:3],
             trunk_quat=d.qpos[3:7],
             hip_angle=d.qpos[hip_q],
@@ -300,12 +314,20 @@ def _make_step(body: Body, config: SimConfig, model: Any, params: Params):
 
 
 def make_rollout(body: Body, config: SimConfig, variant_keys: tuple[int, ...] = ()):
-    """A jitted ``rollout(params, seeds, variant_leaves, home_qpos) -> (Recording, fell_time, diverged_time)``.
+    """A jitted ``rollout(params, seeds, variant_leaves, home_qpos) -> (Recording, fell_time, diverged_time, work, mass)``.
+
+    The whole batch on one device; :func:`simulate` splits it over the CPU cores
+    (:mod:`quadgait.devices`).
 
     ``params`` fields are [B]; ``seeds`` int [B]; ``variant_leaves`` maps the leaf
     indices ``variant_keys`` of the body's MJX model to [B, ...] stacks (see
     :class:`~quadgait.body.BodyBatch`); ``home_qpos`` [B, nq] are the start postures.
     """
+    return jax.jit(_batched_rollout(body, config, variant_keys))
+
+
+def _batched_rollout(body: Body, config: SimConfig, variant_keys: tuple[int, ...]):
+    """The vmapped (not yet jitted) rollout of :func:`make_rollout`."""
     config = config.validate(body)
     pre, every, samples = config.steps(body)
     blocks = pre // every + samples
@@ -329,6 +351,8 @@ def make_rollout(body: Body, config: SimConfig, variant_keys: tuple[int, ...] = 
             jnp.float32(jnp.inf),
             jnp.float32(jnp.inf),
             jnp.float32(0.0),
+            jnp.zeros(4, jnp.float32),
+            jnp.zeros(4, jnp.float32),
         )
 
         # One loop over blocks of `every` steps, recording after each block into a
@@ -356,12 +380,35 @@ def make_rollout(body: Body, config: SimConfig, variant_keys: tuple[int, ...] = 
         mass = jnp.sum(model.body_mass)
         return rec, state.fell_time, state.diverged_time, state.work, mass
 
-    return jax.jit(jax.vmap(one))
+    return jax.vmap(one)
+
+
+class _Runner:
+    """The batched rollout of one (body, config, variant keys), made ready per argument shape.
+
+    Per shape, a jitted call (one device) and a pmapped one (a part per device) of the
+    same program: the saved ``jax.export`` program when the compilation cache is on
+    (:func:`quadgait.cache.exported`: no tracing in a new process), else the traced one.
+    """
+
+    def __init__(self, body: Body, config: SimConfig, variant_keys: tuple[int, ...]) -> None:
+        self.batched = _batched_rollout(body, config, variant_keys)
+        self.key = ("quadgait.sim rollout", body.xml_hash, repr(config), variant_keys)
+        self._ready: dict[Any, tuple[Any, Any]] = {}
+
+    def calls(self, args: Any) -> tuple[Any, Any]:
+        """(jitted, pmapped) for arguments shaped like ``args`` (one device's part)."""
+        leaves, tree = jax.tree_util.tree_flatten(args)
+        shape = (tree, tuple((np.shape(x), str(x.dtype)) for x in leaves))
+        if shape not in self._ready:
+            program = cache.exported(self.batched, args, self.key) or self.batched
+            self._ready[shape] = (jax.jit(program), jax.pmap(program))
+        return self._ready[shape]
 
 
 @functools.lru_cache(maxsize=16)
-def _compiled(body: Body, config: SimConfig, variant_keys: tuple[int, ...]):
-    return make_rollout(body, config, variant_keys)
+def _compiled(body: Body, config: SimConfig, variant_keys: tuple[int, ...]) -> _Runner:
+    return _Runner(body, config, variant_keys)
 
 
 def simulate(
@@ -414,12 +461,13 @@ def simulate(
         keys, leaves, body_values = (), {}, {}
         home = np.broadcast_to(base.home_qpos, (size, base.home_qpos.shape[0]))
 
-    fn = _compiled(base, config, keys)
+    runner = _compiled(base, config, keys)
     start = time.perf_counter()
-    rec, fell_t, div_t, work, mass = fn(p, jnp.asarray(seed_arr), leaves, jnp.asarray(home, jnp.float32))
-    rec = jax.tree_util.tree_map(np.asarray, rec)
+    args = (p, seed_arr, leaves, np.asarray(home, np.float32))
+    _, part, _ = devices.layout(size)
+    single, parallel = runner.calls(jax.tree_util.tree_map(lambda x: x[:part], args))
+    rec, fell_t, div_t, work, mass = devices.map_batch(single, parallel, args, size)
     wall = time.perf_counter() - start
-    fell_t, div_t = np.asarray(fell_t), np.asarray(div_t)
     pre, every, samples = config.steps(base)
     dt = config.timestep(base)
     return Rollout(

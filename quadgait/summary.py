@@ -10,9 +10,10 @@ import importlib.metadata
 import platform
 from typing import Any
 
+import jax
 import numpy as np
 
-from quadgait import gait
+from quadgait import devices, gait
 from quadgait._version import __version__
 from quadgait.body import Body
 from quadgait.params import PARAMETER_INFO
@@ -91,7 +92,7 @@ def _version(package: str) -> str:
 
 
 def provenance(body: Body, config: SimConfig) -> dict[str, Any]:
-    """What produced a result: settings, model file and hash, package versions."""
+    """What produced a result: settings, model file and hash, package versions, devices."""
     return {
         "quadgait": __version__,
         "model": body.source,
@@ -100,6 +101,9 @@ def provenance(body: Body, config: SimConfig) -> dict[str, Any]:
         "timestep": config.timestep(body),
         "versions": {p: _version(p) for p in ("jax", "jaxlib", "mujoco", "mujoco-mjx", "numpy")},
         "python": platform.python_version(),
+        "backend": jax.default_backend(),
+        "devices": devices.count(),  # a batch is split over these; the per-device shape changes the numbers
+        "device_batch_max": devices.DEVICE_BATCH_MAX,
     }
 
 

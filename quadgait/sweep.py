@@ -34,6 +34,7 @@ from typing import Any
 
 import numpy as np
 
+from quadgait import devices
 from quadgait._version import __version__
 from quadgait.body import BODY_PARAMETERS, Body, default_body, load as load_body, variants
 from quadgait.errors import ParameterError, QuadgaitError
@@ -231,19 +232,24 @@ class SweepSpec:
         return dataclasses.replace(self, chunk=default_chunk(n_sets(self)))
 
     def digest(self, body: Body) -> str:
-        """sha256 over the resolved settings, the model's hash and the package version."""
+        """sha256 over the resolved settings, the model's hash, the package version and the device count."""
         payload = {"spec": self.resolved().to_json(), "model_sha256": body.xml_hash, "quadgait": __version__}
+        if devices.count() > 1:  # the per-device shape changes the numbers (quadgait.devices)
+            payload["devices"] = devices.count()
         if self.uses_schedule():
             payload["schedule"] = self.speed_schedule().to_toml()
         return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()
 
 
-def default_chunk(n: int, largest: int = 64) -> int:
+def default_chunk(n: int, largest: int | None = None) -> int:
     """Sets per chunk: at most ``largest``, split evenly, a multiple of 8.
 
-    64: on 2 cores B = 64 ran as many env-steps/s as B = 256 (20.7k vs 19.2k) and
-    B = 1024 fewer (12.0k), and smaller chunks give the progress bar its steps.
+    ``largest`` defaults to :func:`quadgait.devices.preferred_batch`: every CPU device
+    filled once with its largest safe part (2 x 128 = 256 on 2 cores, which ran 49.2k
+    env-steps/s against 41.0k for 2 x 64; on one device 64 ran about as fast as 256).
     """
+    if largest is None:
+        largest = devices.preferred_batch()
     chunks = max(1, math.ceil(n / largest))
     return min(largest, max(8, 8 * math.ceil(math.ceil(n / chunks) / 8)))
 

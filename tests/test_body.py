@@ -25,8 +25,8 @@ def test_bundled_body_matches_its_documented_figures():
     assert np.all(m.jnt_range[m.dof_jntid[b.hip_dof]] == [[-1.6, 1.6]] * 4)  # radians, not degrees
     # motors without hidden gains
     assert np.all(m.actuator_gear[:, 0] == 1.0) and not np.any(m.actuator_ctrllimited)
-    # only the feet and the trunk collide with the floor
-    assert m.npair == 5 and not np.any(m.geom_contype) and not np.any(m.geom_conaffinity)
+    # only the feet collide with the floor (a fall is read from the trunk box's corners)
+    assert m.npair == 4 and not np.any(m.geom_contype) and not np.any(m.geom_conaffinity)
 
 
 def test_positive_hip_angle_moves_the_foot_forward():

@@ -131,3 +131,19 @@ def test_simulate_refuses_bad_batches_before_compiling():
         simulate(P.batch([{}, {}]), seeds=[0, 1, 2], config=TINY)
     with pytest.raises(ParameterError, match="seeds must be"):
         simulate(P.TABLE1, seeds=[-1], config=TINY)
+
+
+def test_trunk_box_below_the_floor_is_a_fall_without_a_contact_pair():
+    """The model has no trunk-floor pair; a trunk corner at or under z = 0 flags the set as fallen."""
+    xml = B.DEFAULT_MODEL.read_text()
+    home = 'qpos="0 0 0.23 1 0 0 0  0 0.13  0 0.13  0 0.13  0 0.13"'
+    assert home in xml
+    # trunk centre 2.5 cm up (its lowest face 0.5 cm under the floor), legs folded forward clear of it
+    low = xml.replace(home, 'qpos="0 0 0.025 1 0 0 0  1.57 0.13  1.57 0.13  1.57 0.13  1.57 0.13"')
+    body = B.load(xml=low)
+    assert body.mj_model.npair == 4  # feet only
+    cfg = SimConfig(duration=0.02, record_window=0.01, record_interval=0.002, fall_height=0.0)
+    r = simulate(seeds=[0], body=body, config=cfg)
+    assert r.fell[0] and r.fell_time[0] == pytest.approx(0.001, abs=1e-6)  # on the first step
+    high = B.load(xml=xml.replace(home, 'qpos="0 0 0.045 1 0 0 0  1.57 0.13  1.57 0.13  1.57 0.13  1.57 0.13"'))
+    assert not simulate(seeds=[0], body=high, config=cfg).fell[0]  # 1.5 cm clear: not (yet) down

@@ -1,0 +1,122 @@
+"""Splitting a batch over the host's CPU cores: one XLA CPU device per core, ``pmap`` over them.
+
+XLA runs a vmapped rollout on one CPU core (measured: 1.1-1.3 cores busy), while
+``mujoco.rollout`` uses every core. JAX can present the host as several CPU devices
+(``jax_num_cpu_devices``); :func:`map_batch` then cuts a batch into equal per-device
+parts and runs them side by side with ``jax.pmap``. On 2 cores this ran the fused rollout
+2.3x as fast as one device (B = 256: 49.2k against 21.1k env-steps/s).
+
+:func:`configure` must run before JAX creates its CPU backend (before the first JAX
+operation of the process); ``import quadgait`` does it. After that it changes nothing
+and the process keeps the devices it has (one, unless the user asked for more).
+``QUADGAIT_CPU_DEVICES=1`` keeps one device; ``=N`` asks for N.
+
+Per-device part at most :data:`DEVICE_BATCH_MAX` sets: with 2 CPU devices, XLA 0.10 on this
+machine deadlocked (every thread waiting, no progress for minutes) at 256 and 512 sets per
+device in each of 5 tries, while 128 per device ran 10 calls of 10. Bigger batches are
+run as several calls of ``devices x DEVICE_BATCH_MAX`` sets.
+
+On a GPU (one device) the whole batch goes in one call, as before.
+
+Numbers depend on the per-device shape and the device count (XLA picks kernels by shape
+and compiles a pmapped program apart from a jitted one): the same batch and device count
+give bit-identical results, another device count agrees to float32 rounding (measured
+~1e-7 relative after 3 s). Sweeps record the device count and refuse to resume under
+another; :func:`layout` says which shape ran.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+__all__ = ["DEVICE_BATCH_MAX", "ENV_VAR", "configure", "count", "layout", "map_batch", "preferred_batch"]
+
+DEVICE_BATCH_MAX = 128
+ENV_VAR = "QUADGAIT_CPU_DEVICES"
+
+
+def _cores() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
+
+
+def configure(n: int | None = None) -> bool:
+    """Ask JAX for ``n`` CPU devices (``$QUADGAIT_CPU_DEVICES``, else the usable cores).
+
+    True when set; False when JAX's backend already runs (nothing changes then) or the
+    value is not a positive integer.
+    """
+    import jax
+
+    if n is None:
+        text = os.environ.get(ENV_VAR, "").strip()
+        try:
+            n = int(text) if text else _cores()
+        except ValueError:
+            return False
+    if n < 1:
+        return False
+    try:
+        jax.config.update("jax_num_cpu_devices", int(n))
+    except RuntimeError:  # the backend exists already: keep what it has
+        return False
+    return True
+
+
+def count() -> int:
+    """The devices a batch is split over: the default backend's local devices (1 on one GPU)."""
+    import jax
+
+    return jax.local_device_count()
+
+
+def layout(batch: int, devices: int | None = None) -> tuple[int, int, int]:
+    """(devices, sets per device per call, calls) for a batch of ``batch`` sets."""
+    n = count() if devices is None else devices
+    if n <= 1:
+        return 1, batch, 1
+    per = min(math.ceil(batch / n), DEVICE_BATCH_MAX)
+    return n, per, math.ceil(batch / (n * per))
+
+
+def preferred_batch() -> int:
+    """The batch that fills every device once at the largest safe part (256 on 2 cores)."""
+    n = count()
+    return n * DEVICE_BATCH_MAX if n > 1 else 256
+
+
+def map_batch(
+    single: Callable[..., Any], parallel: Callable[..., Any], args: tuple[Any, ...], batch: int,
+    devices: int | None = None,
+) -> Any:
+    """``single(*args)`` for pytrees ``args`` with a leading batch axis of ``batch``, split over devices.
+
+    ``single`` is the jitted batched function (vmapped over axis 0), called once when
+    there is one device; ``parallel`` is ``jax.pmap`` of the same vmapped function, called
+    on [n, per] parts, the last call padded with copies of the last set. Returns NumPy
+    arrays with the leading axis ``batch``.
+    """
+    import jax
+
+    n, per, calls = layout(batch, devices)
+    if n == 1:
+        return jax.tree_util.tree_map(np.asarray, single(*args))
+    size = n * per
+    pad = np.minimum(np.arange(size * calls), batch - 1)
+    host = jax.tree_util.tree_map(np.asarray, args)
+    outs = []
+    for c in range(calls):  # dispatched asynchronously: the calls queue up
+        idx = pad[c * size : (c + 1) * size]
+        part = jax.tree_util.tree_map(lambda x, i=idx: x[i].reshape((n, per) + x.shape[1:]), host)
+        outs.append(parallel(*part))
+    flat = [jax.tree_util.tree_map(lambda x: np.asarray(x).reshape((size,) + x.shape[2:]), o) for o in outs]
+    joined = jax.tree_util.tree_map(lambda *xs: np.concatenate(xs, axis=0), *flat) if calls > 1 else flat[0]
+    return jax.tree_util.tree_map(lambda x: x[:batch], joined)
+
