@@ -74,7 +74,7 @@ DEFAULT_STEPS = 200  # physics steps per rollout (0.2 s at dt 1 ms)
 REFERENCE_BATCH = 1024  # the batch the headline ratios are taken at
 MEMORY_BATCHES = (256, 1024)
 ROLLOUT_BATCHES = (256, 1024)
-PYTHON_LOOP_STEPS = 2000
+PYTHON_LOOP_STEPS = 6000  # timed in 6 pieces of 1000 steps; the fastest counts (a shared machine)
 COMPILE_BATCH = 16  # small: the first call is then nearly all tracing + compile
 QUICK = {
     "batches": (4,),
@@ -757,7 +757,7 @@ def run_benchmark(
 
         # (c) MuJoCo C + NumPy controller, one thread; mujoco.rollout on all threads.
         t0 = time.perf_counter()
-        loop = python_loop(body, TABLE1, loop_steps)
+        loop = python_loop(body, TABLE1, loop_steps, chunks=6 if not quick else 3)
         timings["python_loop"] = time.perf_counter() - t0
         log(f"python loop: {loop['steps_per_s']:10.0f} steps/s (mj_step alone {loop['mj_step_only_steps_per_s']:.0f}, "
             f"walks at {loop['speed_m_s']:.2f} m/s)")

@@ -67,6 +67,8 @@ LOAD_SIGNALS = {
     "knee_axial": "compressive axial force of each linear joint's actuator, max(F_i, 0) (N)",
 }
 CPG_STARTS = ("random", "trot")
+# The mjx.Data fields one step integrates from (all others are recomputed from these).
+_INTEGRATED = ("qpos", "qvel", "act", "qacc_warmstart", "time", "ctrl")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -238,13 +240,36 @@ def _configured_model(body: Body, config: SimConfig, model: Any) -> Any:
     return model.replace(opt=opt.replace(**changes)) if changes else model
 
 
+def _picker(index: np.ndarray):
+    """``x[index]`` for a static index: a strided slice when the index steps evenly (no gather)."""
+    index = np.asarray(index)
+    steps = np.diff(index)
+    if len(index) > 1 and np.all(steps == steps[0]) and steps[0] > 0:
+        start, stop, stride = int(index[0]), int(index[-1]) + 1, int(steps[0])
+        return lambda x: jax.lax.slice_in_dim(x, start, stop, stride)
+    fixed = jnp.asarray(index)
+    return lambda x: x[fixed]
+
+
+def _placer(first: np.ndarray, second: np.ndarray, size: int):
+    """A vector of ``size`` with ``a`` at ``first`` and ``b`` at ``second`` (static), zeros elsewhere, without a scatter."""
+    order = np.concatenate([first, second])
+    if np.array_equal(order, np.arange(size)):
+        return lambda a, b: jnp.concatenate([a, b])
+    source = np.full(size, len(order))  # index of a trailing zero
+    source[order] = np.arange(len(order))
+    fixed = jnp.asarray(source)
+    return lambda a, b: jnp.concatenate([a, b, jnp.zeros(1, a.dtype)])[fixed]
+
+
 def _make_step(body: Body, config: SimConfig, model: Any, params: Params):
     """The fused step of one env: feedback -> CPG (Eqs. 1-7) -> swing rule -> PD (Eqs. 8-9) -> mjx.step."""
     dt = config.timestep(body)
-    hip_q, knee_q = jnp.asarray(body.hip_qpos), jnp.asarray(body.knee_qpos)
-    hip_v, knee_v = jnp.asarray(body.hip_dof), jnp.asarray(body.knee_dof)
-    hip_a, knee_a = jnp.asarray(body.hip_actuator), jnp.asarray(body.knee_actuator)
-    nu = body.mj_model.nu
+    # Static joint and actuator addresses: slices, not gathers/scatters, in the traced step.
+    hip_q, knee_q = _picker(body.hip_qpos), _picker(body.knee_qpos)
+    hip_v, knee_v = _picker(body.hip_dof), _picker(body.knee_dof)
+    knee_a = _picker(body.knee_actuator)
+    controls = _placer(body.hip_actuator, body.knee_actuator, body.mj_model.nu)
     cos_tilt = math.cos(config.fall_tilt)
 
     trunk_geom = body.trunk_geom
@@ -254,7 +279,7 @@ def _make_step(body: Body, config: SimConfig, model: Any, params: Params):
     def sense(d) -> tuple[jax.Array, jax.Array, jax.Array]:
         """(foot normal forces [4], load signal [4], trunk on the floor) of a stepped state."""
         feet, trunk_load = foot_loads(body, d)
-        load = jnp.maximum(d.actuator_force[knee_a], 0.0) if config.load_signal == "knee_axial" else feet
+        load = jnp.maximum(knee_a(d.actuator_force), 0.0) if config.load_signal == "knee_axial" else feet
         on_floor = trunk_load > CONTACT_FORCE_MIN  # 0 unless the model has a trunk-floor pair
         if trunk_box:  # the box's lowest corner at or below the floor plane (z = 0)
             lowest = d.geom_xpos[trunk_geom, 2] - jnp.sum(jnp.abs(d.geom_xmat[trunk_geom, 2, :]) * trunk_half)
@@ -263,15 +288,15 @@ def _make_step(body: Body, config: SimConfig, model: Any, params: Params):
 
     def step(state: _State, in_window: jax.Array) -> _State:
         d = state.data
-        theta, dtheta = d.qpos[hip_q], d.qvel[hip_v]
-        length, dlength = d.qpos[knee_q], d.qvel[knee_v]
+        theta, dtheta = hip_q(d.qpos), hip_v(d.qvel)
+        length, dlength = knee_q(d.qpos), knee_v(d.qvel)
         feed_e, feed1_f = control.hip_feedback(params, theta)  # Eq. (10)
         feed_f = feed1_f + control.load_feedback(params, state.load)  # feed2 (DESIGN.md reading 5)
         c = cpg.euler_step(state.cpg, params, feed_e, feed_f, dt)  # Eqs. (1)-(7)
         swing = cpg.in_swing(c)  # DESIGN.md reading 3
         tau = control.hip_torque(params, swing, theta, dtheta)  # Eq. (8)
         force = control.knee_force(params, swing, length, dlength)  # Eq. (9)
-        ctrl = jnp.zeros(nu, d.ctrl.dtype).at[hip_a].set(tau).at[knee_a].set(force)
+        ctrl = controls(tau, force).astype(d.ctrl.dtype)
         d_next = mjx.step(model, d.replace(ctrl=ctrl))
         t = state.time + dt
         feet, load, trunk_on_floor = sense(d_next)  # read once: this step's fall check, the next step's feedback
@@ -283,11 +308,14 @@ def _make_step(body: Body, config: SimConfig, model: Any, params: Params):
             & jnp.all(jnp.stack([jnp.all(jnp.isfinite(x)) for x in c]))
             & jnp.all(jnp.isfinite(load))
         )
-        # A diverged set is frozen at its last finite state (faults stay local).
-        d_kept, c_kept, feet, load, trunk_on_floor = jax.tree_util.tree_map(
-            lambda new, old: jnp.where(finite, new, old),
-            (d_next, c, feet, load, trunk_on_floor),
-            (d, state.cpg, state.feet, state.load, jnp.zeros((), bool)),
+        # A diverged set is frozen at its last finite state (faults stay local). Only what
+        # mjx.step integrates is held back; it recomputes every other field from that.
+        # (Selecting the whole mjx.Data instead cost 5 % of the rollout's speed: 54.1k
+        # against 56.9k env-steps/s, B = 256, side by side.)
+        keep = lambda new, old: jnp.where(finite, new, old)  # noqa: E731
+        d_kept = d_next.replace(**{k: keep(getattr(d_next, k), getattr(d, k)) for k in _INTEGRATED})
+        c_kept, feet, load, trunk_on_floor = jax.tree_util.tree_map(
+            keep, (c, feet, load, trunk_on_floor), (state.cpg, state.feet, state.load, jnp.zeros((), bool))
         )
         quat = d_kept.qpos[3:7]
         up_z = 1.0 - 2.0 * (quat[1] ** 2 + quat[2] ** 2)  # world z of the trunk's z axis
@@ -306,7 +334,7 @@ def _make_step(body: Body, config: SimConfig, model: Any, params: Params):
             load=state.load,
             trunk_pos=d.qpos[0:3],
             trunk_quat=d.qpos[3:7],
-            hip_angle=d.qpos[hip_q],
+            hip_angle=hip_q(d.qpos),
             qpos=d.qpos if config.record_qpos else jnp.zeros((0,), d.qpos.dtype),
         )
 
