@@ -3,7 +3,7 @@
 What :func:`run_benchmark` measures, on one machine and one model (the bundled body unless given):
 
 1. ``fused_steps_per_s`` {B: env-steps/s}: the closed-loop rollout of :func:`quadgait.sim.simulate`
-   (Table 1 with a little spread in k2, seeds ``arange(B)``), timed after an ahead-of-time compile.
+   (Table 1 with a little spread in k2, seeds ``arange(B)``), timed after a first (compiling) call.
 2. ``mjx_physics_steps_per_s`` {B: env-steps/s}: MJX physics alone, zero control,
    ``jit(vmap(fori_loop(mjx.step)))`` over B copies of the home pose, same model and steps.
    ``mjx_physics_replay_steps_per_s``: the same function fed, open loop, the controls that
@@ -304,45 +304,14 @@ def _best_time(call: Callable[[], Any], min_total: float = 1.0, max_calls: int =
     return best, calls
 
 
-def _warm_fused(runner: Any, body: Any, params: Any, seeds: np.ndarray) -> bool:
-    """Compile :func:`simulate`'s jitted rollout for this shape without running it (ahead of time).
-
-    One device: ``lower(...).compile()`` of the runner's jitted call fills its in-process cache, so the
-    next ``simulate`` call runs at once. Several devices, or when that fails (a changed
-    signature): False, and the caller warms with a full call.
-    """
-    import jax.numpy as jnp
-
-    from quadgait import devices
-    from quadgait.params import broadcast
-
-    if devices.count() > 1 or not hasattr(runner, "calls"):
-        return False
-    try:
-        size = len(seeds)
-        home = jnp.asarray(np.broadcast_to(body.home_qpos, (size, body.home_qpos.shape[0])), jnp.float32)
-        args = (broadcast(params, size), np.asarray(seeds, np.uint32), {}, np.asarray(home))
-        runner.calls(args)[0].lower(*args).compile()
-        return True
-    except Exception as e:  # noqa: BLE001 - a changed signature: fall back to a full call
-        _log(f"ahead-of-time warm failed ({type(e).__name__}: {e}); warming with a full call")
-        return False
-
-
 class _Fused:
-    """The fused rollout at one batch size: compiled ahead of time, then timed via ``simulate``."""
+    """The fused rollout at one batch size: warmed by a first call, then timed via ``simulate``."""
 
     def __init__(self, body: Any, config: Any, batch: int) -> None:
         self.body, self.config, self.batch = body, config, batch
         self.params = _bench_params(batch)
         self.seeds = np.arange(batch)
         self.warmed = False
-        from quadgait import sim
-
-        # simulate() keeps one jitted function per (body, config); fetch it here, so that
-        # the ahead-of-time compile fills the very function simulate() will call.
-        hook = getattr(sim, "_compiled", None)
-        self.fn = hook(body, config, ()) if hook is not None else None
 
     def _call(self) -> Any:
         from quadgait.sim import simulate
@@ -350,12 +319,10 @@ class _Fused:
         return simulate(self.params, seeds=self.seeds, body=self.body, config=self.config)
 
     def compile(self) -> float:
-        """Ahead-of-time compile; with several devices a full first call (compile + one run)."""
+        """The first call: trace (or load a saved program), compile (or load), one run."""
         t0 = time.perf_counter()
-        self.warmed = self.fn is not None and _warm_fused(self.fn, self.body, self.params, self.seeds)
-        if not self.warmed:
-            self._call()
-            self.warmed = True
+        self._call()
+        self.warmed = True
         return time.perf_counter() - t0
 
     def measure(self) -> dict[str, Any]:
@@ -504,8 +471,8 @@ def _child(spec: dict[str, Any]) -> dict[str, Any]:
     """Run in a new process: the fused rollout at one shape.
 
     ``mode`` "compile": the wall time of the first ``simulate`` call (tracing, compile or
-    cache load, run), and of a second one when ``second``. ``mode`` "memory": compile
-    ahead of time, give freed memory back (``malloc_trim``), reset the peak-RSS mark, run
+    cache load, run), and of a second one when ``second``. ``mode`` "memory": a first
+    (compiling) call, then give freed memory back (``malloc_trim``), reset the peak-RSS mark, run
     once, and report the peak RSS growth of the run.
     """
     from quadgait.cache import enable_compilation_cache
@@ -686,14 +653,14 @@ def run_benchmark(
 ) -> dict[str, Any]:
     """Measure the fused rollout and its baselines in one run; a JSON-ready dict (see module doc).
 
-    Phases: (a-b) per batch, compile the fused rollout and physics alone ahead of time,
-    then time one and the other; (c) the Python loop and ``mujoco.rollout``; (d) compile
+    Phases: (a-b) per batch, warm the fused rollout and physics alone (a first call, which
+    compiles), then time one and the other; (c) the Python loop and ``mujoco.rollout``; (d) compile
     time in new processes (empty, then warm persistent cache); (e) memory in two new
     processes (which overlap each other: they time nothing).
 
     ``quick=True``: tiny batches and steps, for tests: the numbers mean nothing;
-    ``compile_s`` is then this process's ahead-of-time compile of the first shape (a
-    cache load when the persistent cache holds it) and the subprocesses overlap.
+    ``compile_s`` is then this process's first call of the first shape (a cache load
+    when the persistent cache holds it) and the subprocesses overlap.
     ``steps`` defaults to :data:`DEFAULT_STEPS` (20 when quick). Progress goes to stderr
     unless ``progress=False``.
     """
@@ -735,7 +702,7 @@ def run_benchmark(
         if quick:  # overlap the memory processes with everything else
             running = {b: _spawn(spec) for b, spec in memory_specs.items()}
 
-        # (a-b) per batch: compile both ahead of time (the persistent cache may serve
+        # (a-b) per batch: warm both with a first call (the persistent cache may serve
         # them), then time the fused rollout and physics alone side by side.
         fused, physics, replay = {}, {}, {}
         controls = replay_controls(body, TABLE1, total_steps)

@@ -91,11 +91,15 @@ def exported(fn: Callable[..., Any], args: Any, key: Any, name: str = "rollout")
             return export.deserialize(bytearray(path.read_bytes())).call
         except Exception:  # noqa: BLE001 - unreadable or from another version: export again
             pass
-    program = export.export(jax.jit(fn))(*shapes)
+    try:
+        program = export.export(jax.jit(fn))(*shapes)
+        serialized = program.serialize()
+    except Exception:  # noqa: BLE001 - a program jax.export cannot save: trace as usual
+        return None
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         with tempfile.NamedTemporaryFile(dir=path.parent, delete=False, suffix=".part") as tmp:
-            tmp.write(program.serialize())
+            tmp.write(serialized)
         os.replace(tmp.name, path)  # atomic: a reader never sees half a file
     except OSError:
         pass  # an unwritable cache is not an error

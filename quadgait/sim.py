@@ -420,17 +420,29 @@ class _Runner:
     """
 
     def __init__(self, body: Body, config: SimConfig, variant_keys: tuple[int, ...]) -> None:
-        self.batched = _batched_rollout(body, config, variant_keys)
+        batched = _batched_rollout(body, config, variant_keys)
+        self.keys = variant_keys
+
+        def program(params, seeds, leaves: tuple, home):  # leaves as a tuple: jax.export keys dicts by str only
+            return batched(params, seeds, dict(zip(variant_keys, leaves)), home)
+
+        self.program = program
         self.key = ("quadgait.sim rollout", body.xml_hash, repr(config), variant_keys)
         self._ready: dict[Any, tuple[Any, Any]] = {}
 
+    def _flat(self, args: Any) -> Any:
+        params, seeds, leaves, home = args
+        return params, seeds, tuple(leaves[k] for k in self.keys), home
+
     def calls(self, args: Any) -> tuple[Any, Any]:
-        """(jitted, pmapped) for arguments shaped like ``args`` (one device's part)."""
-        leaves, tree = jax.tree_util.tree_flatten(args)
+        """(jitted, pmapped) for arguments ``(params, seeds, leaves, home)`` shaped like ``args`` (one device's part)."""
+        flat_args = self._flat(args)
+        leaves, tree = jax.tree_util.tree_flatten(flat_args)
         shape = (tree, tuple((np.shape(x), str(x.dtype)) for x in leaves))
         if shape not in self._ready:
-            program = cache.exported(self.batched, args, self.key) or self.batched
-            self._ready[shape] = (jax.jit(program), jax.pmap(program))
+            program = cache.exported(self.program, flat_args, self.key) or self.program
+            single, parallel = jax.jit(program), jax.pmap(program)
+            self._ready[shape] = (lambda *a: single(*self._flat(a)), lambda *a: parallel(*self._flat(a)))
         return self._ready[shape]
 
 
