@@ -475,6 +475,11 @@ def _fmt(value: Any, spec: str = ".2f") -> str:
     return "n/a" if value is None else format(value, spec)
 
 
+def _circular(phase: float | None) -> float | None:
+    """A phase in [0, 1) as printed with 2 decimals: 0.998 shows as 0.00, not 1.00 (the same footfall)."""
+    return None if phase is None else round(phase, 2) % 1.0
+
+
 def _human(row: dict[str, Any], overrides: dict[str, float], config) -> str:
     setting = "Table 1" + (
         " with " + ", ".join(f"{k}={v:g}" for k, v in overrides.items()) if overrides else ""
@@ -492,7 +497,7 @@ def _human(row: dict[str, Any], overrides: dict[str, float], config) -> str:
         f"stride {_fmt(row.get('stride_period'), '.3f')} s ({row.get('n_strides', 0)} strides)",
         "          " + "  ".join(f"{leg:>5}" for leg in LEG_NAMES),
         "duty      " + "  ".join(f"{_fmt(v):>5}" for v in row.get("duty", [None] * 4)),
-        "phase     " + "  ".join(f"{_fmt(v):>5}" for v in row.get("phase", [None] * 4)),
+        "phase     " + "  ".join(f"{_fmt(_circular(v)):>5}" for v in row.get("phase", [None] * 4)),
         f"fell      {fell}",
         f"wall      {row['wall_s']:.1f} s ({row['env_steps_per_s']:.0f} env-steps/s, compile included on a first run)",
     ]

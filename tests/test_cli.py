@@ -116,3 +116,11 @@ def test_render_command_writes_a_video(tmp_path):
 def test_render_refuses_a_bad_suffix(capsys):
     code, out, err = _run_main(capsys, ["render", "clip.avi"])
     assert code == 2 and "must end in .mp4 or .gif" in err
+
+
+def test_printed_phases_wrap_around_the_stride():
+    from quadgait.cli import _circular
+
+    assert _circular(0.998) == 0.0  # lands with LF: printed 0.00, not 1.00
+    assert _circular(0.504) == 0.5 and _circular(0.0) == 0.0
+    assert _circular(None) is None
