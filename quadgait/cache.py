@@ -73,7 +73,8 @@ def exported(fn: Callable[..., Any], args: Any, key: Any, name: str = "rollout")
     body hash, settings), the argument shapes and dtypes, quadgait's source files and
     the jax / jaxlib / mujoco versions, so a changed program never loads a stale one.
     None when the cache is off (then the caller traces as usual). A file that does not
-    load is replaced.
+    load is replaced. Code patched at run time (not in quadgait's files) is not in the
+    key: set ``QUADGAIT_CACHE=off`` when experimenting that way.
     """
     directory = compilation_cache_dir()
     if directory is None:

@@ -285,9 +285,12 @@ _DRIVER = textwrap.dedent("""
 
 
 def test_ctrl_c_stops_the_driver_and_the_output_resumes(cluster, reference, tmp_path):
-    # 60 chunks of SPEC's shape (compiled and cached already): enough that the sweep is
-    # still running when the first chunk file appears and SIGINT is sent.
-    spec = dataclasses.replace(SPEC, axes=(sw.parse_axis("k2=0:0.08:3"), sw.parse_axis("s=1.5:1.9:40")))
+    # 240 chunks of SPEC's shape (compiled and cached already): enough that the sweep is
+    # still running when the first chunk file appears and SIGINT is sent. (60 were not
+    # always: with a saved program and 2 devices a worker ran all 60 before the driver
+    # wrote its first file, once in a clean-clone CI run.)
+    n = 240
+    spec = dataclasses.replace(SPEC, axes=(sw.parse_axis("k2=0:0.08:3"), sw.parse_axis(f"s=1.5:1.9:{2 * n // 3}")))
     (tmp_path / "spec.pkl").write_bytes(pickle.dumps(spec))
     out, log = tmp_path / "interrupted", tmp_path / "driver.log"
     with open(log, "wb") as f:
@@ -310,9 +313,9 @@ def test_ctrl_c_stops_the_driver_and_the_output_resumes(cluster, reference, tmp_
     assert proc.returncode != 0 and "KeyboardInterrupt" in log.read_text()
     done = sw.finished_chunks(out)
     print(f"\ninterrupted after {len(done)} chunks, exited {stopped:.1f} s after SIGINT")
-    assert 1 <= len(done) < 60  # stopped in the middle
+    assert 1 <= len(done) < n  # stopped in the middle
     resumed = sw.run_sweep(spec, out)  # locally, in this process: SPEC's shape, compiled already
-    assert resumed.chunks_skipped == len(done) and resumed.chunks_run == 60 - len(done)
+    assert resumed.chunks_skipped == len(done) and resumed.chunks_run == n - len(done)
     whole = sw.run_sweep(spec, tmp_path / "whole")
-    assert whole.chunks_run == 60
+    assert whole.chunks_run == n
     pd.testing.assert_frame_equal(sw.load(out), sw.load(tmp_path / "whole"))
