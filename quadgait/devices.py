@@ -13,7 +13,8 @@ and the process keeps the devices it has (one, unless the user asked for more).
 
 Per-device part at most :data:`DEVICE_BATCH_MAX` sets: with 2 CPU devices, XLA 0.10 on this
 machine deadlocked (every thread waiting, no progress for minutes) at 256 and 512 sets per
-device in each of 5 tries, while 128 per device ran 10 calls of 10. Bigger batches are
+device in each of 6 tries, while 128 per device ran 10 calls of 10. (``jit`` over a
+batch-sharded input hung even at 128; ``pmap`` is used.) Bigger batches are
 run as several calls of ``devices x DEVICE_BATCH_MAX`` sets.
 
 On a GPU (one device) the whole batch goes in one call, as before.
