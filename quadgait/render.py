@@ -316,6 +316,19 @@ def _camera(camera: str | int | mujoco.MjvCamera, model: mujoco.MjModel, trunk: 
     return cam
 
 
+_ZEROS, _EYE = np.zeros(3), np.eye(3).ravel()
+
+
+def _add_connector(scn: mujoco.MjvScene, kind: int, width: float, start: np.ndarray, end: np.ndarray,
+                   rgba: np.ndarray) -> None:
+    """Append a decoration geom (capsule or GL line) from ``start`` to ``end`` to the scene."""
+    geom = scn.geoms[scn.ngeom]
+    mujoco.mjv_initGeom(geom, kind, _ZEROS, _ZEROS, _EYE, rgba)
+    mujoco.mjv_connector(geom, kind, width, start, end)
+    geom.category = mujoco.mjtCatBit.mjCAT_DECOR
+    scn.ngeom += 1
+
+
 class _Renderer:
     """One GL context, MjrContext and scene for one model and image size."""
 
@@ -392,18 +405,13 @@ class _Renderer:
     def _add_rods(self) -> None:
         """A rod along each slide joint, from its zero position to the body (the model has no geom there)."""
         scn, d = self.scene, self.data
-        zeros, eye = np.zeros(3), np.eye(3).ravel()
         for j, adr in self.slides:
             q = float(d.qpos[adr] - self.model.qpos0[adr])
             if abs(q) < 1e-6 or scn.ngeom >= scn.maxgeom:
                 continue
             start = d.xanchor[j]  # a slide joint's anchor stays where its body is at zero extension
             end = start + d.xaxis[j] * q
-            geom = scn.geoms[scn.ngeom]
-            mujoco.mjv_initGeom(geom, mujoco.mjtGeom.mjGEOM_CAPSULE, zeros, zeros, eye, _ROD_RGBA)
-            mujoco.mjv_connector(geom, mujoco.mjtGeom.mjGEOM_CAPSULE, _ROD_RADIUS, start, end)
-            geom.category = mujoco.mjtCatBit.mjCAT_DECOR
-            scn.ngeom += 1
+            _add_connector(scn, mujoco.mjtGeom.mjGEOM_CAPSULE, _ROD_RADIUS, start, end, _ROD_RGBA)
 
     def _add_grid(self) -> None:
         """World-fixed floor lines ``grid`` m apart, in a square around the trunk.
@@ -414,7 +422,6 @@ class _Renderer:
         centre = self.data.xpos[self.trunk]
         distance = float(self.camera.distance) if self.camera.type == mujoco.mjtCamera.mjCAMERA_TRACKING else 1.0
         n = min((_GRID_MAX_LINES - 1) // 2, int(math.ceil(_GRID_REACH * max(1.0, distance) / g)))
-        zeros, eye = np.zeros(3), np.eye(3).ravel()
         for axis in (0, 1):  # lines at fixed world x (axis 0), then at fixed world y (axis 1)
             first = round(float(centre[axis]) / g) * g
             along = float(centre[1 - axis])
@@ -426,11 +433,7 @@ class _Renderer:
                 end = start.copy()
                 start[1 - axis] = along - n * g
                 end[1 - axis] = along + n * g
-                geom = scn.geoms[scn.ngeom]
-                mujoco.mjv_initGeom(geom, mujoco.mjtGeom.mjGEOM_LINE, zeros, zeros, eye, _GRID_RGBA)
-                mujoco.mjv_connector(geom, mujoco.mjtGeom.mjGEOM_LINE, _GRID_LINE_PX, start, end)
-                geom.category = mujoco.mjtCatBit.mjCAT_DECOR
-                scn.ngeom += 1
+                _add_connector(scn, mujoco.mjtGeom.mjGEOM_LINE, _GRID_LINE_PX, start, end, _GRID_RGBA)
 
     def close(self) -> None:
         if self._con is not None:
