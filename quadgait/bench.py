@@ -391,7 +391,6 @@ class _Physics:
         self.controls = {"zero": jnp.zeros(shape, d0.ctrl.dtype)}
         if replay is not None:
             self.controls["replay"] = jnp.asarray(np.broadcast_to(replay[:steps], shape), d0.ctrl.dtype)
-        self.compiled: Any = None
         self.ready = False
 
     def _call(self, u: Any) -> Any:
@@ -400,14 +399,9 @@ class _Physics:
         return devices.map_batch(self.single, self.parallel, (self.data, u), self.batch)
 
     def compile(self) -> float:
-        """Ahead-of-time compile on one device; with several, a full first call (compile + one run)."""
-        from quadgait import devices
-
+        """The first call, as for the fused rollout: compile (or load), one run."""
         t0 = time.perf_counter()
-        if devices.count() > 1:
-            self._call(self.controls["zero"])
-        else:
-            self.compiled = self.single.lower(self.data, self.controls["zero"]).compile()
+        self._call(self.controls["zero"])
         self.ready = True
         return time.perf_counter() - t0
 
@@ -493,8 +487,6 @@ def _child(spec: dict[str, Any]) -> dict[str, Any]:
     if spec["mode"] == "memory":
         job = _Fused(body, config, spec["batch"])
         out["compile_s"] = job.compile()
-        if not job.warmed:  # the run below then also compiles: its peak includes the compiler's
-            out["warm_failed"] = True
         out["rss_after_compile_kb"] = _status_kb("VmRSS")
         out["trimmed"] = _malloc_trim()
         out["hwm_reset"] = _reset_hwm()

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import os
@@ -49,7 +50,9 @@ def compilation_cache_dir() -> Path | None:
     return Path(current) if current else None
 
 
+@functools.lru_cache(maxsize=1)
 def _source_hash() -> str:
+    """sha256 of quadgait's files, read once per process (not again for every program)."""
     h = hashlib.sha256()
     for path in sorted(_SOURCE.glob("*.py")):
         h.update(path.name.encode())

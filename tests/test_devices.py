@@ -12,7 +12,7 @@ import pytest
 
 from quadgait import devices
 from quadgait.sim import simulate
-from tests.conftest import TINY
+from .conftest import TINY
 
 
 def test_layout_splits_evenly_and_caps_the_part():
