@@ -14,7 +14,9 @@ connection is used (and left open).
 Every pending chunk becomes one Ray task that runs :func:`quadgait.sweep.run_chunk`;
 tables come back to this process as they finish, in any order, and are written here
 (atomically, one file per chunk), so the output is the same directory a local run
-makes, bit for bit, and it resumes the same way.
+makes, bit for bit, and it resumes the same way. At most ``max_in_flight`` tasks are
+submitted at a time (by default twice as many as the cluster runs at once), the next
+one as each finishes.
 
 What to expect per worker: a worker process compiles the sweep's rollout once per
 sweep shape (chunk size, duration, body), from its node's persistent JAX cache when it
@@ -34,13 +36,20 @@ cluster's token (``RAY_AUTH_TOKEN`` or ~/.ray/auth_token).
 
 Faults: a worker process or node that dies mid-chunk makes Ray rerun that chunk
 (``max_retries`` times at most); an exception raised by the chunk's own code (bad input)
-is not retried and fails the sweep with its message. On Ctrl-C the pending tasks are
-cancelled; finished chunks stay on disk and a rerun resumes.
+is not retried and fails the sweep with its message. On Ctrl-C (or a failed chunk) no
+more tasks are submitted and finished chunks stay on disk; a rerun resumes. Tasks in
+flight are not cancelled: ``ray.cancel`` races a task that is finishing and crashes
+the driver in Ray 2.61 ("Check failed: ... Tried to complete task that was not
+pending"; 2 in 15 interrupted sweeps, with force and without; none in 15 without
+cancelling). When this call connected, it disconnects, which ends the Ray job and its
+workers; on a connection it borrowed (``ray.init`` done before), the at most
+``max_in_flight`` submitted tasks run out and their results are dropped.
 """
 
 from __future__ import annotations
 
 import functools
+import itertools
 import logging
 import warnings
 from collections.abc import Iterator
@@ -134,15 +143,24 @@ def _result(ray, ref, what: str, max_retries: int):
                          f"{type(e).__name__}: {_first_line(e)}") from None
 
 
-def ray_map_chunks(address: str, *, max_retries: int = 3, num_cpus_per_task: float | None = None) -> ChunkMap:
+def ray_map_chunks(
+    address: str,
+    *,
+    max_retries: int = 3,
+    num_cpus_per_task: float | None = None,
+    max_in_flight: int | None = None,
+) -> ChunkMap:
     """A ``map_chunks`` for :func:`quadgait.sweep.run_sweep` that runs each chunk as a Ray task.
 
     ``address``: ``"local"`` starts (and at the end stops) a Ray instance on this machine;
     anything else (``"auto"``, ``"HOST:PORT"``, ``"ray://HOST:PORT"``) connects to a
     running cluster. ``max_retries``: reruns of a chunk whose worker died (exceptions of
     the chunk's own code are never retried). ``num_cpus_per_task``: Ray CPUs per chunk
-(default: this process's CPU device count, :func:`quadgait.devices.count`, which each
-worker also splits its chunk over, so that its numbers equal a local run's).
+    (default: this process's CPU device count, :func:`quadgait.devices.count`, which each
+    worker also splits its chunk over, so that its numbers equal a local run's).
+    ``max_in_flight``: tasks submitted and not yet collected, at most (default: twice
+    the chunks the cluster's CPUs run at once when the sweep starts, at least 2; give
+    more on a cluster that autoscales).
 
     Raises :class:`~quadgait.errors.QuadgaitError` at once when ray is not installed.
     """
@@ -153,13 +171,15 @@ worker also splits its chunk over, so that its numbers equal a local run's).
     cpus = float(device_count) if num_cpus_per_task is None else num_cpus_per_task
     if not cpus > 0:
         raise QuadgaitError(f"num_cpus_per_task must be > 0, got {num_cpus_per_task!r}")
+    if max_in_flight is not None and not (isinstance(max_in_flight, int) and max_in_flight >= 1):
+        raise QuadgaitError(f"max_in_flight must be an integer >= 1, got {max_in_flight!r}")
 
     def map_chunks(spec: SweepSpec, blocks: list[tuple[int, Any]], body) -> Iterator[tuple[int, Any]]:
         if not blocks:
             return
         started = _connect(ray, address)
-        pending: dict[Any, tuple[int, str]] = {}  # task -> (chunk index, description)
         try:
+            window = max_in_flight or max(2, 2 * int(ray.cluster_resources().get("CPU", 0) // cpus))
             # A worker splits its chunk over as many CPU devices as this process does
             # (quadgait.devices): the same per-device shape, hence the same numbers.
             devices = {"QUADGAIT_CPU_DEVICES": str(device_count)}
@@ -167,28 +187,27 @@ worker also splits its chunk over, so that its numbers equal a local run's).
                               runtime_env={"env_vars": devices})(_run_on_worker)
             spec_ref = ray.put(spec.resolved())
             expect = (__version__, body.xml_hash if body is not None else None)
-            try:
-                for k, sets in blocks:  # named tasks: the worker's process title reads "ray::quadgait chunk k"
+            waiting = iter(blocks)
+            pending: dict[Any, tuple[int, str]] = {}  # task -> (chunk index, description)
+            while True:
+                for k, sets in itertools.islice(waiting, window - len(pending)):
+                    # Named tasks: the worker's process title reads "ray::quadgait chunk k".
                     ref = task.options(name=f"quadgait chunk {k}").remote(spec_ref, sets, expect)
                     pending[ref] = (k, _describe(k, sets))
-                while pending:
-                    refs = list(pending)
-                    # Short waits keep Ctrl-C responsive; then take every result that is ready.
-                    ready, _ = ray.wait(refs, num_returns=1, timeout=0.25)
-                    if ready:
-                        ready, _ = ray.wait(refs, num_returns=len(refs), timeout=0)
-                    for ref in ready:
-                        k, what = pending.pop(ref)
-                        attrs, table = _result(ray, ref, what, max_retries)
-                        table.attrs.update(attrs)
-                        yield k, table
-            except BaseException:  # a failed chunk, Ctrl-C, or the consumer closing us
-                for ref in pending:
-                    try:
-                        ray.cancel(ref, force=True)
-                    except Exception:  # already finished or gone
-                        pass
-                raise
+                if not pending:
+                    break
+                refs = list(pending)
+                # Short waits keep Ctrl-C responsive; then take every result that is ready.
+                ready, _ = ray.wait(refs, num_returns=1, timeout=0.25)
+                if ready:
+                    ready, _ = ray.wait(refs, num_returns=len(refs), timeout=0)
+                for ref in ready:
+                    k, what = pending.pop(ref)
+                    attrs, table = _result(ray, ref, what, max_retries)
+                    table.attrs.update(attrs)
+                    yield k, table
+            # On a failed chunk, Ctrl-C or the consumer closing us, nothing is cancelled
+            # (see the module docstring: ray.cancel can crash the driver).
         finally:
             if started:
                 ray.shutdown()

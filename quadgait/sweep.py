@@ -607,7 +607,7 @@ def run_sweep(
             if progress:
                 progress(len(table))
     finally:
-        getattr(chunks, "close", lambda: None)()  # lets a cluster cancel its tasks at once
+        getattr(chunks, "close", lambda: None)()  # lets a cluster map stop submitting at once
     if sizes:
         raise SweepError(f"{len(sizes)} chunk(s) did not return: {sorted(sizes)[:5]}")
     return SweepReport(

@@ -250,7 +250,7 @@ def test_a_chunk_that_fails_on_its_input_fails_the_sweep_with_its_message(cluste
     assert re.match(r"chunk \d \(sets \d-\d\) failed on a Ray worker: cannot read model file ", msg), msg
     assert str(missing) in msg and "No such file" in msg and "\n" not in msg
     assert not ray.is_initialized()
-    deadline = time.monotonic() + 20  # the other chunks were cancelled with the job
+    deadline = time.monotonic() + 20  # the other chunks stop with the job (this call connected; its disconnect ends it)
     while _busy_workers(cluster.sid) and time.monotonic() < deadline:
         time.sleep(0.2)
     assert not _busy_workers(cluster.sid)
@@ -310,7 +310,9 @@ def test_ctrl_c_stops_the_driver_and_the_output_resumes(cluster, reference, tmp_
             proc.kill()
             proc.wait()
     assert stopped < 30
-    assert proc.returncode != 0 and "KeyboardInterrupt" in log.read_text()
+    text = log.read_text()
+    assert proc.returncode != 0 and "KeyboardInterrupt" in text
+    assert "unexpected system state" not in text, text[-3000:]  # Ray's own crash (ray.cancel racing a finishing task)
     done = sw.finished_chunks(out)
     print(f"\ninterrupted after {len(done)} chunks, exited {stopped:.1f} s after SIGINT")
     assert 1 <= len(done) < 60  # stopped in the middle
