@@ -8,8 +8,9 @@ batch shape (the reference split into two batches of 60) is the noise floor: flo
 rounding differs with the shape and grows along a chaotic trajectory, so no setting can
 agree with the reference better than the reference agrees with itself.
 
-Usage: python experiments/reference_check.py [--out docs/reference_check.csv] [SETTING ...]
-SETTING: a name from SETTINGS (default: all of them).
+Usage: python experiments/reference_check.py [--out docs/reference_check.csv] [--base NAME] [SETTING ...]
+SETTING: a name from SETTINGS (default: all of them); --base: the setting compared with
+(default ``reference``; ``current`` is the bundled model as it is now).
 """
 from __future__ import annotations
 
@@ -58,6 +59,12 @@ SETTINGS = {
     "no_trunk_2_4": (False, {"solver_iterations": 2, "ls_iterations": 4}, None),
     "no_trunk_1_4": (False, {"solver_iterations": 1, "ls_iterations": 4}, None),
     "no_trunk_2_4_dt2": (False, {"solver_iterations": 2, "ls_iterations": 4, "dt": 0.002}, None),
+    # The bundled model since issue 7 (no trunk pair), and Newton tolerances against it (--base current).
+    "current": (False, {}, None),
+    "current_split": (False, {}, 60),
+    "current_tol_1e-6": (False, {"solver_tolerance": 1e-6}, None),
+    "current_tol_1e-5": (False, {"solver_tolerance": 1e-5}, None),
+    "current_tol_1e-4": (False, {"solver_tolerance": 1e-4}, None),
 }
 DURATION, WINDOW = 8.0, 4.0
 
@@ -121,16 +128,17 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("settings", nargs="*", default=list(SETTINGS))
     ap.add_argument("--out", type=Path, default=None)
+    ap.add_argument("--base", choices=list(SETTINGS), default="reference")
     args = ap.parse_args()
     sets, params, seeds = reference_sets()
-    names = ["reference"] + [s for s in args.settings if s != "reference"]
+    names = [args.base] + [s for s in args.settings if s != args.base]
     frames, rows = {}, []
     for name in names:
         t0 = time.perf_counter()
         frame, rate = run(name, params, seeds)
         frame["speed_command"] = sets["speed_command"].to_numpy()
         frames[name] = frame
-        row = {"setting": name, **rate, **compare(frame, frames["reference"])}
+        row = {"setting": name, "base": args.base, **rate, **compare(frame, frames[args.base])}
         rows.append(row)
         print(json.dumps({k: round(v, 4) if isinstance(v, float) else v for k, v in row.items()}),
               f"({time.perf_counter() - t0:.0f} s)", flush=True)
@@ -138,8 +146,8 @@ def main() -> None:
         import pandas as pd
 
         pd.DataFrame(rows).to_csv(args.out, index=False, float_format="%.4f")
-    ref = frames["reference"]
-    print("reference gaits:", ref.gait.value_counts().to_dict(), file=sys.stderr)
+    ref = frames[args.base]
+    print(f"{args.base} gaits:", ref.gait.value_counts().to_dict(), file=sys.stderr)
 
 
 if __name__ == "__main__":

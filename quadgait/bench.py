@@ -11,6 +11,11 @@ What :func:`run_benchmark` measures, on one machine and one model (the bundled b
    work of a walk. Zero control lets the body sink onto its joint limits, which is cheaper
    to simulate than a walk, so ``controller_overhead`` (vs zero control, the goal's
    definition) also counts that difference; ``controller_overhead_vs_replay`` does not.
+   ``mjx_physics_full_solver_steps_per_s``: the replayed walk with the Newton tolerance 0,
+   so that every step runs all solver iterations, as the fused rollout's steps do (MuJoCo's
+   1e-8 is out of float32's reach on a walk; a body at rest, and the replayed walk in part,
+   stop early). ``controller_overhead_at_equal_solver_work`` compares with that: what the
+   CPG, PD, load decoding and bookkeeping cost beside the physics they drive.
 3. ``python_loop_steps_per_s``: MuJoCo C ``mj_step`` with a NumPy CPG/PD controller in a
    Python loop (:class:`NumpyController`, the same equations as :mod:`quadgait.cpg` and
    :mod:`quadgait.control`, loads from ``mj_contactForce``), one env, one thread.
@@ -36,6 +41,7 @@ does the same.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import json
 import math
 import os
@@ -696,23 +702,29 @@ def run_benchmark(
 
         # (a-b) per batch: warm both with a first call (the persistent cache may serve
         # them), then time the fused rollout and physics alone side by side.
-        fused, physics, replay = {}, {}, {}
+        fused, physics, replay, full_solver = {}, {}, {}, {}
         controls = replay_controls(body, TABLE1, total_steps)
+        full_config = dataclasses.replace(config, solver_tolerance=0.0)  # every Newton iteration, every step
         for b in batches:
             t0 = time.perf_counter()
             fused_job, physics_job = _Fused(body, config, b), _Physics(body, config, b, total_steps, controls)
+            full_job = _Physics(body, full_config, b, total_steps, controls)
             fused_compile, physics_compile = fused_job.compile(), physics_job.compile()
+            full_job.compile()
             log(f"compiled B={b}: fused {fused_compile:.1f} s, physics {physics_compile:.1f} s")
             timings[f"compile_batch_{b}"] = time.perf_counter() - t0
             t0 = time.perf_counter()
             fused[b] = {**fused_job.measure(), "compile_s": fused_compile}
             physics[b] = {**physics_job.measure("zero"), "compile_s": physics_compile}
             replay[b] = physics_job.measure("replay")
+            full_solver[b] = full_job.measure("replay")
             log(f"B={b:5d}: fused {fused[b]['steps_per_s']:8.0f}, physics {physics[b]['steps_per_s']:8.0f} "
-                f"(replayed walk {replay[b]['steps_per_s']:8.0f}) env-steps/s; "
-                f"runs {fused[b]['run_s']:.2f} / {physics[b]['run_s']:.2f} / {replay[b]['run_s']:.2f} s")
+                f"(replayed walk {replay[b]['steps_per_s']:8.0f}, all solver iterations "
+                f"{full_solver[b]['steps_per_s']:8.0f}) env-steps/s; "
+                f"runs {fused[b]['run_s']:.2f} / {physics[b]['run_s']:.2f} / {replay[b]['run_s']:.2f} / "
+                f"{full_solver[b]['run_s']:.2f} s")
             timings[f"run_batch_{b}"] = time.perf_counter() - t0
-            del fused_job, physics_job
+            del fused_job, physics_job, full_job
 
         # (c) MuJoCo C + NumPy controller, one thread; mujoco.rollout on all threads.
         t0 = time.perf_counter()
@@ -771,6 +783,8 @@ def run_benchmark(
     roll_b, ref_rollout = _at(rollout_rate, REFERENCE_BATCH)
     overhead = {b: 1.0 - fused_rate[b] / physics_rate[b] for b in batches}
     overhead_replay = {b: 1.0 - fused_rate[b] / replay_rate[b] for b in batches}
+    full_rate = {b: full_solver[b]["steps_per_s"] for b in batches}
+    overhead_equal = {b: 1.0 - fused_rate[b] / full_rate[b] for b in batches}
     ratios = {
         "reference_batch": ref_b,
         "rollout_batch": roll_b,
@@ -778,6 +792,7 @@ def run_benchmark(
         "fused_over_rollout_replay": ref_fused / rollout_replay_rate[roll_b],
         "controller_overhead": overhead,
         "controller_overhead_vs_replay": overhead_replay,
+        "controller_overhead_at_equal_solver_work": overhead_equal,
         "fused_over_python_loop": ref_fused / loop["steps_per_s"],
         "best_fused_over_python_loop": max(fused_rate.values()) / loop["steps_per_s"],
         "mjx_physics_over_rollout": physics_rate[ref_b] / ref_rollout,
@@ -795,6 +810,7 @@ def run_benchmark(
         "fused_steps_per_s": fused_rate,
         "mjx_physics_steps_per_s": physics_rate,
         "mjx_physics_replay_steps_per_s": replay_rate,
+        "mjx_physics_full_solver_steps_per_s": full_rate,
         "python_loop_steps_per_s": loop["steps_per_s"],
         "rollout_steps_per_s": rollout_rate,
         "rollout_replay_steps_per_s": rollout_replay_rate,
@@ -820,6 +836,7 @@ def run_benchmark(
             "rollout_control": "zero",
             "mjx_physics_control": "zero",
             "mjx_physics_replay_control": "NumpyController's controls in MuJoCo C (Table 1, seed 0), same for every env",
+            "mjx_physics_full_solver": "the replayed controls, Newton tolerance 0 (all iterations every step)",
             "compile_batch": cold["batch"],
             "compile_measured_in": cold["where"],
             "memory_batches": list(memory_batches),
@@ -830,6 +847,7 @@ def run_benchmark(
             "fused": fused,
             "mjx_physics": physics,
             "mjx_physics_replay": replay,
+            "mjx_physics_full_solver": full_solver,
             "python_loop": loop,
             "rollout": rollout,
             "compile_cold": cold,
@@ -862,6 +880,8 @@ def format_report(result: dict[str, Any]) -> str:
     ratios = result["ratios"]
     overhead = by_batch(ratios["controller_overhead"])
     overhead_replay = by_batch(ratios.get("controller_overhead_vs_replay", {}))
+    full = by_batch(result.get("mjx_physics_full_solver_steps_per_s", {}))
+    overhead_equal = by_batch(ratios.get("controller_overhead_at_equal_solver_work", {}))
     meets = result.get("meets_goals", {})
     s, m = result["settings"], result["machine"]
     mark = lambda key: "ok" if meets.get(key) else "MISSED"  # noqa: E731
@@ -873,13 +893,15 @@ def format_report(result: dict[str, Any]) -> str:
         f"load average {m['loadavg_start'][0]:.1f} at start, {m.get('loadavg_end', [na])[0]:.1f} at end "
         "(rates are env-steps/s; compare ratios, not rates across runs)",
         "",
-        "                     MJX physics alone      controller overhead",
-        "     B      fused  zero ctrl  replayed    vs zero  vs replayed",
+        "                     MJX physics alone                     controller overhead",
+        "                                           replayed,",
+        "     B      fused  zero ctrl  replayed  all iterations   vs zero  vs replayed  vs all iterations",
     ]
     for b in sorted(fused):
         lines.append(
             f"{b:6d}  {_fmt_rate(fused[b])}  {_fmt_rate(physics[b])}  {_fmt_rate(replay.get(b, na))}  "
-            f"{overhead[b] * 100:7.1f} %  {overhead_replay.get(b, na) * 100:8.1f} %"
+            f"{_fmt_rate(full.get(b, na))}       {overhead[b] * 100:7.1f} %  {overhead_replay.get(b, na) * 100:8.1f} %  "
+            f"{overhead_equal.get(b, na) * 100:12.1f} %"
         )
     lines.append("")
     loop = result["python_loop_steps_per_s"]
@@ -900,7 +922,8 @@ def format_report(result: dict[str, Any]) -> str:
         f"  fused / rollout         {ratios['fused_over_rollout']:7.2f}   goal {GOALS['fused_over_rollout']:>22}  "
         f"{mark('fused_over_rollout')}  (vs replayed: {ratios.get('fused_over_rollout_replay', na):.2f})",
         f"  controller overhead     {max(overhead.values()) * 100:6.1f}%   goal {GOALS['controller_overhead']:>22}  "
-        f"{mark('controller_overhead')}  (max vs replayed: {max(overhead_replay.values(), default=na) * 100:.1f}%)",
+        f"{mark('controller_overhead')}  (max vs replayed: {max(overhead_replay.values(), default=na) * 100:.1f}%, "
+        f"vs all iterations: {max(overhead_equal.values(), default=na) * 100:.1f}%)",
         f"  fused / python loop     {ratios['fused_over_python_loop']:7.2f}   goal {GOALS['fused_over_python_loop']:>22}  "
         f"{mark('fused_over_python_loop')}",
         f"  compile, warm cache     {ratios['compile_cached_s']:6.2f}s   goal {GOALS['compile_cached_s']:>22}  "

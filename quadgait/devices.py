@@ -11,11 +11,17 @@ operation of the process); ``import quadgait`` does it. After that it changes no
 and the process keeps the devices it has (one, unless the user asked for more).
 ``QUADGAIT_CPU_DEVICES=1`` keeps one device; ``=N`` asks for N.
 
-Per-device part at most :data:`DEVICE_BATCH_MAX` sets: with 2 CPU devices, XLA 0.10 on this
-machine deadlocked (every thread waiting, no progress for minutes) at 256 and 512 sets per
-device in each of 6 tries, while 128 per device ran 10 calls of 10. (``jit`` over a
-batch-sharded input hung even at 128; ``pmap`` is used.) Bigger batches are
-run as several calls of ``devices x DEVICE_BATCH_MAX`` sets.
+Per-device part at most :data:`DEVICE_BATCH_MAX` = 32 sets; bigger batches run as several
+calls of ``devices x DEVICE_BATCH_MAX`` sets (queued asynchronously). Two reasons, both
+measured on this machine (2 cores, 2 MiB L2 each):
+
+- Speed: a part of 32 sets ran the fused rollout 1.3x as fast as one of 64 or 128
+  (B = 512 in 8 calls of 2 x 32: 75.5k env-steps/s; 4 x 2 x 64: 57.3k; 2 x 2 x 128: 58.0k;
+  16 x 2 x 16: 72.8k; side by side, best of 5, 1 s rollouts). A vmapped step's working set
+  grows with the part; at 32 it still fits the core's cache.
+- Safety: XLA 0.10 deadlocked (every thread waiting, no progress for minutes) with 2 CPU
+  devices at 256 and 512 sets per device in each of 6 tries; 128 ran 10 calls of 10.
+  (``jit`` over a batch-sharded input hung even at 128; ``pmap`` is used.)
 
 On a GPU (one device) the whole batch goes in one call, as before.
 
@@ -35,9 +41,10 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["DEVICE_BATCH_MAX", "ENV_VAR", "configure", "count", "layout", "map_batch", "preferred_batch"]
+__all__ = ["CHUNK_CALLS", "DEVICE_BATCH_MAX", "ENV_VAR", "configure", "count", "layout", "map_batch", "preferred_batch"]
 
-DEVICE_BATCH_MAX = 128
+DEVICE_BATCH_MAX = 32
+CHUNK_CALLS = 4  # a sweep chunk of preferred_batch() sets runs as this many calls
 ENV_VAR = "QUADGAIT_CPU_DEVICES"
 
 
@@ -79,18 +86,22 @@ def count() -> int:
 
 
 def layout(batch: int, devices: int | None = None) -> tuple[int, int, int]:
-    """(devices, sets per device per call, calls) for a batch of ``batch`` sets."""
+    """(devices, sets per device per call, calls) for a batch of ``batch`` sets.
+
+    As few calls as parts of at most :data:`DEVICE_BATCH_MAX` allow, the sets spread evenly
+    over them (so that padding is at most one set per device and call).
+    """
     n = count() if devices is None else devices
     if n <= 1:
         return 1, batch, 1
-    per = min(math.ceil(batch / n), DEVICE_BATCH_MAX)
-    return n, per, math.ceil(batch / (n * per))
+    calls = math.ceil(batch / (n * DEVICE_BATCH_MAX))
+    return n, math.ceil(batch / (n * calls)), calls
 
 
 def preferred_batch() -> int:
-    """The batch that fills every device once at the largest safe part (256 on 2 cores)."""
+    """Sets per sweep chunk: :data:`CHUNK_CALLS` calls that fill every device with a full part (256 on 2 cores)."""
     n = count()
-    return n * DEVICE_BATCH_MAX if n > 1 else 256
+    return n * DEVICE_BATCH_MAX * CHUNK_CALLS if n > 1 else 256
 
 
 def map_batch(

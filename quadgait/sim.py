@@ -77,6 +77,8 @@ class SimConfig:
 
     Times in seconds. ``dt`` None keeps the model's timestep (1 ms for the bundled body).
     ``solver_iterations`` / ``ls_iterations`` None keep the model's (4 / 8).
+    ``solver_tolerance`` None keeps the model's (MuJoCo's 1e-8, which float32 never
+    reaches on a walk: every step runs all Newton iterations); 0 never stops early.
     """
 
     duration: float = 8.0
@@ -87,6 +89,7 @@ class SimConfig:
     load_signal: str = "foot_normal"  # DESIGN.md reading 5; see LOAD_SIGNALS
     solver_iterations: int | None = None
     ls_iterations: int | None = None
+    solver_tolerance: float | None = None
     fall_height: float = 0.08  # trunk centre below this (m): fell (stance height 0.23 m)
     fall_tilt: float = math.radians(60.0)  # trunk tilted past this (rad): fell
     record_qpos: bool = False  # also record the full qpos (for rendering); off in sweeps
@@ -135,6 +138,9 @@ class SimConfig:
             v = getattr(self, name)
             if v is not None and not (isinstance(v, int) and v >= 1):
                 raise ConfigError(f"{name} must be a positive integer, got {v!r}")
+        v = self.solver_tolerance
+        if v is not None and not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+            raise ConfigError(f"solver_tolerance must be a finite number >= 0, got {v!r}")
         if self.steps(body)[2] < 1:
             raise ConfigError("record_window holds no sample: make it longer than record_interval")
         return self
@@ -235,6 +241,8 @@ def _configured_model(body: Body, config: SimConfig, model: Any) -> Any:
         changes["iterations"] = config.solver_iterations
     if config.ls_iterations is not None:
         changes["ls_iterations"] = config.ls_iterations
+    if config.solver_tolerance is not None:
+        changes["tolerance"] = jnp.asarray(config.solver_tolerance, opt.tolerance.dtype)
     if config.dt is not None:
         changes["timestep"] = jnp.asarray(config.dt, opt.timestep.dtype)
     return model.replace(opt=opt.replace(**changes)) if changes else model

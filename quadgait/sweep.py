@@ -236,6 +236,7 @@ class SweepSpec:
         payload = {"spec": self.resolved().to_json(), "model_sha256": body.xml_hash, "quadgait": __version__}
         if devices.count() > 1:  # the per-device shape changes the numbers (quadgait.devices)
             payload["devices"] = devices.count()
+            payload["device_batch_max"] = devices.DEVICE_BATCH_MAX
         if self.uses_schedule():
             payload["schedule"] = self.speed_schedule().to_toml()
         return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()
@@ -244,9 +245,9 @@ class SweepSpec:
 def default_chunk(n: int, largest: int | None = None) -> int:
     """Sets per chunk: at most ``largest``, split evenly, a multiple of 8.
 
-    ``largest`` defaults to :func:`quadgait.devices.preferred_batch`: every CPU device
-    filled once with its largest safe part (2 x 128 = 256 on 2 cores, which ran 49.2k
-    env-steps/s against 41.0k for 2 x 64; on one device 64 ran about as fast as 256).
+    ``largest`` defaults to :func:`quadgait.devices.preferred_batch`: 256 on 2 cores, run
+    as 4 calls of 2 x 32 (the fastest part, :mod:`quadgait.devices`); on one device 64 ran
+    about as fast as 256.
     """
     if largest is None:
         largest = devices.preferred_batch()

@@ -119,15 +119,17 @@ def test_quick_benchmark_returns_every_figure(quick_result):
     for key in RATE_KEYS:
         assert isinstance(r[key], dict) and r[key], key
         assert all(math.isfinite(v) and v > 0 for v in r[key].values()), (key, r[key])
-    for key in ("fused_steps_per_s", "mjx_physics_steps_per_s", "mjx_physics_replay_steps_per_s"):
+    for key in ("fused_steps_per_s", "mjx_physics_steps_per_s", "mjx_physics_replay_steps_per_s",
+                "mjx_physics_full_solver_steps_per_s"):
         assert sorted(r[key]) == batches
+        assert all(math.isfinite(v) and v > 0 for v in r[key].values()), (key, r[key])
     for key in SCALAR_KEYS:
         assert math.isfinite(r[key]) and r[key] > 0, (key, r[key])
     assert r["record_bytes_per_set"] > 0
     ratios = r["ratios"]
     for key in ("fused_over_rollout", "fused_over_rollout_replay", "fused_over_python_loop", "compile_cached_s"):
         assert math.isfinite(ratios[key]) and ratios[key] > 0, key
-    for key in ("controller_overhead", "controller_overhead_vs_replay"):
+    for key in ("controller_overhead", "controller_overhead_vs_replay", "controller_overhead_at_equal_solver_work"):
         assert sorted(ratios[key]) == batches
         assert all(math.isfinite(v) for v in ratios[key].values())
     assert set(r["meets_goals"]) == set(bench.GOALS)
@@ -143,3 +145,4 @@ def test_quick_benchmark_json_round_trip_and_report(quick_result):
     for result in (quick_result, back):
         report = bench.format_report(result)
         assert "fused" in report and "python loop" in report and "compile" in report
+        assert "vs all iterations" in report

@@ -18,9 +18,14 @@ from .conftest import TINY
 def test_layout_splits_evenly_and_caps_the_part():
     assert devices.layout(1, 2) == (2, 1, 1)
     assert devices.layout(5, 2) == (2, 3, 1)
-    assert devices.layout(256, 2) == (2, 128, 1)
-    assert devices.layout(257, 2) == (2, 128, 2)
-    assert devices.layout(1024, 2) == (2, 128, 4)
+    cap = devices.DEVICE_BATCH_MAX
+    assert devices.layout(2 * cap, 2) == (2, cap, 1)
+    assert devices.layout(2 * cap + 1, 2) == (2, cap // 2 + 1, 2)  # two calls, evenly filled
+    assert devices.layout(8 * cap, 2) == (2, cap, 4)
+    assert devices.layout(3 * cap, 2) == (2, 3 * cap // 4, 2)  # no padding where it divides
+    for batch in range(1, 9 * cap):
+        n, per, calls = devices.layout(batch, 2)
+        assert per <= cap and n * per * calls >= batch and n * per * calls - batch < n * calls
     assert devices.layout(1000, 1) == (1, 1000, 1)  # one device: the whole batch at once
 
 

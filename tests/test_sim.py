@@ -1,9 +1,12 @@
 """The fused, batched rollout: fault isolation, batch consistency, determinism, a smoke run."""
 
+import re
+
 import numpy as np
 import pytest
 
 from quadgait import body as B
+from quadgait import sim
 from quadgait import params as P
 from quadgait.errors import ConfigError, ParameterError
 from quadgait.sim import RECORD_BYTES_PER_SAMPLE, SimConfig, foot_loads, simulate
@@ -122,6 +125,19 @@ def test_config_errors_name_the_setting():
         SimConfig(start="gallop").validate()
     with pytest.raises(ConfigError, match="dt must be in"):
         SimConfig(dt=0.5).validate()
+    for bad in (-1e-6, float("nan"), "1e-5"):
+        with pytest.raises(ConfigError, match=re.escape(f"solver_tolerance must be a finite number >= 0, got {bad!r}")):
+            SimConfig(solver_tolerance=bad).validate()
+
+
+def test_solver_settings_reach_the_model_and_none_keeps_the_model_s():
+    body = B.default_body()
+    model = body.mjx_model
+    tuned = sim._configured_model(body, SimConfig(solver_iterations=2, ls_iterations=3, solver_tolerance=1e-5), model)
+    assert (tuned.opt.iterations, tuned.opt.ls_iterations) == (2, 3)
+    assert float(tuned.opt.tolerance) == pytest.approx(1e-5)
+    kept = sim._configured_model(body, SimConfig(), model)
+    assert float(kept.opt.tolerance) == float(model.opt.tolerance) == pytest.approx(body.mj_model.opt.tolerance)
 
 
 def test_simulate_refuses_bad_batches_before_compiling():
