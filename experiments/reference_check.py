@@ -61,7 +61,7 @@ SETTINGS = {
     "no_trunk_2_4_dt2": (False, {"solver_iterations": 2, "ls_iterations": 4, "dt": 0.002}, None),
     # The bundled model since issue 7 (no trunk pair), and Newton tolerances against it (--base current).
     "current": (False, {}, None),
-    "current_split": (False, {}, 60),
+    "current_split": (False, {}, 40),  # 3 calls of 2 x 20 against 2 of 2 x 30
     "current_tol_1e-6": (False, {"solver_tolerance": 1e-6}, None),
     "current_tol_1e-5": (False, {"solver_tolerance": 1e-5}, None),
     "current_tol_1e-4": (False, {"solver_tolerance": 1e-4}, None),

@@ -40,8 +40,8 @@ is not retried and fails the sweep with its message. On Ctrl-C (or a failed chun
 more tasks are submitted and finished chunks stay on disk; a rerun resumes. Tasks in
 flight are not cancelled: ``ray.cancel`` races a task that is finishing and crashes
 the driver in Ray 2.61 ("Check failed: ... Tried to complete task that was not
-pending"; 2 in 15 interrupted sweeps, with force and without; none in 15 without
-cancelling). When this call connected, it disconnects, which ends the Ray job and its
+pending": 2 of 15 interrupted sweeps with ``force=True``, 2 of 15 without; 0 of 15
+without cancelling). When this call connected, it disconnects, which ends the Ray job and its
 workers; on a connection it borrowed (``ray.init`` done before), the at most
 ``max_in_flight`` submitted tasks run out and their results are dropped.
 """
@@ -171,7 +171,9 @@ def ray_map_chunks(
     cpus = float(device_count) if num_cpus_per_task is None else num_cpus_per_task
     if not cpus > 0:
         raise QuadgaitError(f"num_cpus_per_task must be > 0, got {num_cpus_per_task!r}")
-    if max_in_flight is not None and not (isinstance(max_in_flight, int) and max_in_flight >= 1):
+    if max_in_flight is not None and not (
+        isinstance(max_in_flight, int) and not isinstance(max_in_flight, bool) and max_in_flight >= 1
+    ):
         raise QuadgaitError(f"max_in_flight must be an integer >= 1, got {max_in_flight!r}")
 
     def map_chunks(spec: SweepSpec, blocks: list[tuple[int, Any]], body) -> Iterator[tuple[int, Any]]:

@@ -77,8 +77,8 @@ class SimConfig:
 
     Times in seconds. ``dt`` None keeps the model's timestep (1 ms for the bundled body).
     ``solver_iterations`` / ``ls_iterations`` None keep the model's (4 / 8).
-    ``solver_tolerance`` None keeps the model's (MuJoCo's 1e-8, which float32 never
-    reaches on a walk: every step runs all Newton iterations); 0 never stops early.
+    ``solver_tolerance`` None keeps the model's (MuJoCo's 1e-8, out of float32's reach on
+    a walk: nearly every step runs all Newton iterations); 0 never stops early.
     """
 
     duration: float = 8.0

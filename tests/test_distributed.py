@@ -142,7 +142,7 @@ def test_a_failed_chunk_stops_submitting_and_says_which(fake):
     assert ray.submitted == [0, 1, 2, 3] and ray.calls == ["init", "shutdown"]
 
 
-@pytest.mark.parametrize("bad", [0, -1, 2.5, "4"])
+@pytest.mark.parametrize("bad", [0, -1, 2.5, "4", True])
 def test_a_bad_max_in_flight_is_refused_at_once(fake, bad):
     fake()
     with pytest.raises(QuadgaitError, match=re.escape(f"max_in_flight must be an integer >= 1, got {bad!r}")):
