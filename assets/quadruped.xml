@@ -20,9 +20,14 @@
 
   <!-- 1 ms Euler step (one CPG/PD update per physics step); Newton with few iterations:
        DESIGN.md measured the same trot with iterations/ls_iterations 4/8, 2/4 and 1/4.
-       eulerdamp off: joint damping is zero, nothing to integrate implicitly. -->
+       eulerdamp off: joint damping is zero, nothing to integrate implicitly.
+       tolerance 1e-5 (MuJoCo's default 1e-8 is out of float32's reach on a walk, so every
+       step ran all iterations): 1.14x the fused rollout's speed at a sweep chunk (4 calls of
+       2 x 32 sets, side by side); on the 480-set reference sweep (experiments/reference_check.py
+       base current, replicates 16) 99.6 % the same gait names and 99.5 % of speeds within 2 %,
+       where the model against itself at another batch shape gave 99.4 % and 99.8 %. -->
   <option timestep="0.001" integrator="Euler" solver="Newton" iterations="4" ls_iterations="8"
-          cone="pyramidal">
+          tolerance="1e-5" cone="pyramidal">
     <flag eulerdamp="disable"/>
   </option>
 

@@ -1,14 +1,14 @@
 """Do faster physics settings change the gait results? (issue 7): a reference sweep run under each setting.
 
 The reference sweep: the speed command 0.3-1.8 m/s (10 values) x k2 {0, 0.04, 0.08} x 4 CPG
-starts, 8 s, the last 4 s analysed (120 sets, one batch). Each setting is compared with the
-model as it was (Newton 4/8, trunk-floor pair, dt 1 ms) set by set: the share of equal gait
+starts (``--replicates``), 8 s, the last 4 s analysed (120 sets, one batch). Each setting is
+compared with ``--base`` (default: the model as it was, Newton 4/8, trunk-floor pair, dt 1 ms) set by set: the share of equal gait
 names, and the relative speed change of sets that stood in both. The same model at another
 batch shape (the reference split into two batches of 60) is the noise floor: float32
 rounding differs with the shape and grows along a chaotic trajectory, so no setting can
 agree with the reference better than the reference agrees with itself.
 
-Usage: python experiments/reference_check.py [--out docs/reference_check.csv] [--base NAME] [SETTING ...]
+Usage: python experiments/reference_check.py [--out CSV] [--base NAME] [--replicates N] [SETTING ...]
 SETTING: a name from SETTINGS (default: all of them); --base: the setting compared with
 (default ``reference``; ``current`` is the bundled model as it is now).
 """
@@ -61,7 +61,9 @@ SETTINGS = {
     "no_trunk_2_4_dt2": (False, {"solver_iterations": 2, "ls_iterations": 4, "dt": 0.002}, None),
     # The bundled model since issue 7 (no trunk pair), and Newton tolerances against it (--base current).
     "current": (False, {}, None),
-    "current_split": (False, {}, 40),  # 3 calls of 2 x 20 against 2 of 2 x 30
+    "current_split": (False, {}, 40),  # parts of 2 x 20 against 2 x 30 (120 or 480 sets)
+    # (The bundled model's tolerance is 1e-5 since these checks; 1e-8 is MuJoCo's default.)
+    "current_tol_1e-8": (False, {"solver_tolerance": 1e-8}, None),
     "current_tol_1e-6": (False, {"solver_tolerance": 1e-6}, None),
     "current_tol_1e-5": (False, {"solver_tolerance": 1e-5}, None),
     "current_tol_1e-4": (False, {"solver_tolerance": 1e-4}, None),
@@ -69,10 +71,10 @@ SETTINGS = {
 DURATION, WINDOW = 8.0, 4.0
 
 
-def reference_sets():
+def reference_sets(replicates: int = 4):
     spec = sw.SweepSpec(
         axes=(sw.parse_axis("speed=0.3:1.8:10"), sw.parse_axis("k2=0,0.04,0.08")),
-        replicates=4, duration=DURATION, window=WINDOW, seed=7,
+        replicates=replicates, duration=DURATION, window=WINDOW, seed=7,
     )
     sets = sw.design(spec)
     spec = sw.SweepSpec(**{**spec.__dict__, "chunk": len(sets)})
@@ -129,8 +131,9 @@ def main() -> None:
     ap.add_argument("settings", nargs="*", default=list(SETTINGS))
     ap.add_argument("--out", type=Path, default=None)
     ap.add_argument("--base", choices=list(SETTINGS), default="reference")
+    ap.add_argument("--replicates", type=int, default=4, help="CPG starts per cell (4: 120 sets)")
     args = ap.parse_args()
-    sets, params, seeds = reference_sets()
+    sets, params, seeds = reference_sets(args.replicates)
     names = [args.base] + [s for s in args.settings if s != args.base]
     frames, rows = {}, []
     for name in names:

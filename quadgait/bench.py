@@ -12,10 +12,12 @@ What :func:`run_benchmark` measures, on one machine and one model (the bundled b
    to simulate than a walk, so ``controller_overhead`` (vs zero control, the goal's
    definition) also counts that difference; ``controller_overhead_vs_replay`` does not.
    ``mjx_physics_full_solver_steps_per_s``: the replayed walk with the Newton tolerance 0,
-   so that every step runs all solver iterations, as the fused rollout's steps do (MuJoCo's
-   1e-8 is out of float32's reach on a walk; a body at rest, and the replayed walk in part,
-   stop early). ``controller_overhead_at_equal_solver_work`` compares with that: what the
-   CPG, PD, load decoding and bookkeeping cost beside the physics they drive.
+   so that no step stops on convergence (only when the cost stops falling): an upper
+   bound on the fused rollout's solver work (it stops on the model's tolerance, 1e-5 for
+   the bundled body, some of the time; with MuJoCo's default 1e-8, out of float32's reach on
+   a walk, almost never), so ``controller_overhead_vs_full_solver``, against it, is a lower
+   bound on what the CPG, PD, load decoding and bookkeeping cost (negative where the fused
+   rollout stops early more).
 3. ``python_loop_steps_per_s``: MuJoCo C ``mj_step`` with a NumPy CPG/PD controller in a
    Python loop (:class:`NumpyController`, the same equations as :mod:`quadgait.cpg` and
    :mod:`quadgait.control`, loads from ``mj_contactForce``), one env, one thread.
@@ -383,9 +385,8 @@ class _Physics:
         from quadgait import sim
         from quadgait.body import mjx
 
-        configure = getattr(sim, "_configured_model", None)  # the fused rollout's solver settings
-        m = configure(body, config, body.mjx_model) if configure else body.mjx_model
-        self.batch, self.steps = batch, steps
+        m = sim._configured_model(body, config, body.mjx_model)  # the fused rollout's solver settings
+        self.model, self.batch, self.steps = m, batch, steps
 
         def run(d: Any, u: Any) -> Any:
             return jax.lax.fori_loop(0, steps, lambda i, x: mjx.step(m, x.replace(ctrl=u[i])), d)
@@ -792,7 +793,7 @@ def run_benchmark(
         "fused_over_rollout_replay": ref_fused / rollout_replay_rate[roll_b],
         "controller_overhead": overhead,
         "controller_overhead_vs_replay": overhead_replay,
-        "controller_overhead_at_equal_solver_work": overhead_equal,
+        "controller_overhead_vs_full_solver": overhead_equal,
         "fused_over_python_loop": ref_fused / loop["steps_per_s"],
         "best_fused_over_python_loop": max(fused_rate.values()) / loop["steps_per_s"],
         "mjx_physics_over_rollout": physics_rate[ref_b] / ref_rollout,
@@ -836,7 +837,7 @@ def run_benchmark(
             "rollout_control": "zero",
             "mjx_physics_control": "zero",
             "mjx_physics_replay_control": "NumpyController's controls in MuJoCo C (Table 1, seed 0), same for every env",
-            "mjx_physics_full_solver": "the replayed controls, Newton tolerance 0 (all iterations every step)",
+            "mjx_physics_full_solver": "the replayed controls, Newton tolerance 0 (no convergence stop)",
             "compile_batch": cold["batch"],
             "compile_measured_in": cold["where"],
             "memory_batches": list(memory_batches),
@@ -863,7 +864,11 @@ def run_benchmark(
 
 
 def _fmt_rate(x: float) -> str:
-    return f"{x / 1e3:8.1f}k"
+    return f"{x / 1e3:8.1f}k" if math.isfinite(x) else f"{'-':>9s}"
+
+
+def _fmt_share(x: float, width: int) -> str:
+    return f"{x * 100:{width}.1f} %" if math.isfinite(x) else f"{'-':>{width + 2}s}"
 
 
 def format_report(result: dict[str, Any]) -> str:
@@ -881,7 +886,7 @@ def format_report(result: dict[str, Any]) -> str:
     overhead = by_batch(ratios["controller_overhead"])
     overhead_replay = by_batch(ratios.get("controller_overhead_vs_replay", {}))
     full = by_batch(result.get("mjx_physics_full_solver_steps_per_s", {}))
-    overhead_equal = by_batch(ratios.get("controller_overhead_at_equal_solver_work", {}))
+    overhead_equal = by_batch(ratios.get("controller_overhead_vs_full_solver", {}))
     meets = result.get("meets_goals", {})
     s, m = result["settings"], result["machine"]
     mark = lambda key: "ok" if meets.get(key) else "MISSED"  # noqa: E731
@@ -900,8 +905,8 @@ def format_report(result: dict[str, Any]) -> str:
     for b in sorted(fused):
         lines.append(
             f"{b:6d}  {_fmt_rate(fused[b])}  {_fmt_rate(physics[b])}  {_fmt_rate(replay.get(b, na))}  "
-            f"{_fmt_rate(full.get(b, na))}       {overhead[b] * 100:7.1f} %  {overhead_replay.get(b, na) * 100:8.1f} %  "
-            f"{overhead_equal.get(b, na) * 100:12.1f} %"
+            f"{_fmt_rate(full.get(b, na))}       {_fmt_share(overhead[b], 7)}  {_fmt_share(overhead_replay.get(b, na), 8)}  "
+            f"{_fmt_share(overhead_equal.get(b, na), 12)}"
         )
     lines.append("")
     loop = result["python_loop_steps_per_s"]
@@ -922,8 +927,8 @@ def format_report(result: dict[str, Any]) -> str:
         f"  fused / rollout         {ratios['fused_over_rollout']:7.2f}   goal {GOALS['fused_over_rollout']:>22}  "
         f"{mark('fused_over_rollout')}  (vs replayed: {ratios.get('fused_over_rollout_replay', na):.2f})",
         f"  controller overhead     {max(overhead.values()) * 100:6.1f}%   goal {GOALS['controller_overhead']:>22}  "
-        f"{mark('controller_overhead')}  (max vs replayed: {max(overhead_replay.values(), default=na) * 100:.1f}%, "
-        f"vs all iterations: {max(overhead_equal.values(), default=na) * 100:.1f}%)",
+        f"{mark('controller_overhead')}  (max vs replayed: {_fmt_share(max(overhead_replay.values(), default=na), 0)}, "
+        f"vs all iterations: {_fmt_share(max(overhead_equal.values(), default=na), 0)})",
         f"  fused / python loop     {ratios['fused_over_python_loop']:7.2f}   goal {GOALS['fused_over_python_loop']:>22}  "
         f"{mark('fused_over_python_loop')}",
         f"  compile, warm cache     {ratios['compile_cached_s']:6.2f}s   goal {GOALS['compile_cached_s']:>22}  "

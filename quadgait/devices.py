@@ -11,8 +11,9 @@ operation of the process); ``import quadgait`` does it. After that it changes no
 and the process keeps the devices it has (one, unless the user asked for more).
 ``QUADGAIT_CPU_DEVICES=1`` keeps one device; ``=N`` asks for N.
 
-Per-device part at most :data:`DEVICE_BATCH_MAX` = 32 sets; bigger batches run as several
-calls of ``devices x DEVICE_BATCH_MAX`` sets (queued asynchronously). Two reasons, both
+Per-device part at most :data:`DEVICE_BATCH_MAX` = 32 sets; a bigger batch runs as the
+fewest calls that allows, its sets spread evenly over them (96 sets on 2 devices: 2 calls of
+2 x 24), queued asynchronously. Two reasons, both
 measured on this machine (2 cores, 2 MiB L2 each):
 
 - Speed: a part of 32 sets ran the fused rollout 1.3x as fast as one of 64 or 128
@@ -89,7 +90,7 @@ def layout(batch: int, devices: int | None = None) -> tuple[int, int, int]:
     """(devices, sets per device per call, calls) for a batch of ``batch`` sets.
 
     As few calls as parts of at most :data:`DEVICE_BATCH_MAX` allow, the sets spread evenly
-    over them (so that padding is at most one set per device and call).
+    over them: fewer than ``devices x calls`` padding sets in all, at the end of the last call.
     """
     n = count() if devices is None else devices
     if n <= 1:

@@ -42,7 +42,8 @@ flight are not cancelled: ``ray.cancel`` races a task that is finishing and cras
 the driver in Ray 2.61 ("Check failed: ... Tried to complete task that was not
 pending": 2 of 15 interrupted sweeps with ``force=True``, 2 of 15 without; 0 of 15
 without cancelling). When this call connected, it disconnects, which ends the Ray job and its
-workers; on a connection it borrowed (``ray.init`` done before), the at most
+workers (through Ray Client, ``ray://``, once the client server lets the session go, which
+may take a while; not tested here); on a connection it borrowed (``ray.init`` done before), the at most
 ``max_in_flight`` submitted tasks run out and their results are dropped.
 """
 
@@ -50,6 +51,8 @@ from __future__ import annotations
 
 import functools
 import itertools
+import math
+import operator
 import logging
 import warnings
 from collections.abc import Iterator
@@ -171,17 +174,23 @@ def ray_map_chunks(
     cpus = float(device_count) if num_cpus_per_task is None else num_cpus_per_task
     if not cpus > 0:
         raise QuadgaitError(f"num_cpus_per_task must be > 0, got {num_cpus_per_task!r}")
-    if max_in_flight is not None and not (
-        isinstance(max_in_flight, int) and not isinstance(max_in_flight, bool) and max_in_flight >= 1
-    ):
-        raise QuadgaitError(f"max_in_flight must be an integer >= 1, got {max_in_flight!r}")
+    if max_in_flight is not None:
+        try:
+            ok = not isinstance(max_in_flight, bool) and operator.index(max_in_flight) >= 1
+        except TypeError:
+            ok = False
+        if not ok:
+            raise QuadgaitError(f"max_in_flight must be an integer >= 1, got {max_in_flight!r}")
+        max_in_flight = operator.index(max_in_flight)
 
     def map_chunks(spec: SweepSpec, blocks: list[tuple[int, Any]], body) -> Iterator[tuple[int, Any]]:
         if not blocks:
             return
         started = _connect(ray, address)
         try:
-            window = max_in_flight or max(2, 2 * int(ray.cluster_resources().get("CPU", 0) // cpus))
+            # (math.floor of the quotient with a margin: 1.0 // 0.1 is 9.0 in floats)
+            slots = math.floor(float(ray.cluster_resources().get("CPU", 0)) / cpus + 1e-9)
+            window = max_in_flight or max(2, 2 * slots)
             # A worker splits its chunk over as many CPU devices as this process does
             # (quadgait.devices): the same per-device shape, hence the same numbers.
             devices = {"QUADGAIT_CPU_DEVICES": str(device_count)}
@@ -203,11 +212,18 @@ def ray_map_chunks(
                 ready, _ = ray.wait(refs, num_returns=1, timeout=0.25)
                 if ready:
                     ready, _ = ray.wait(refs, num_returns=len(refs), timeout=0)
-                for ref in ready:
+                failed: SweepError | None = None
+                for ref in ready:  # every finished chunk is written, then the first failure raised
                     k, what = pending.pop(ref)
-                    attrs, table = _result(ray, ref, what, max_retries)
+                    try:
+                        attrs, table = _result(ray, ref, what, max_retries)
+                    except SweepError as e:
+                        failed = failed or e
+                        continue
                     table.attrs.update(attrs)
                     yield k, table
+                if failed is not None:
+                    raise failed
             # On a failed chunk, Ctrl-C or the consumer closing us, nothing is cancelled
             # (see the module docstring: ray.cancel can crash the driver).
         finally:

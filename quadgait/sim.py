@@ -77,8 +77,10 @@ class SimConfig:
 
     Times in seconds. ``dt`` None keeps the model's timestep (1 ms for the bundled body).
     ``solver_iterations`` / ``ls_iterations`` None keep the model's (4 / 8).
-    ``solver_tolerance`` None keeps the model's (MuJoCo's 1e-8, out of float32's reach on
-    a walk: nearly every step runs all Newton iterations); 0 never stops early.
+    ``solver_tolerance`` None keeps the model's (1e-5 for the bundled body; MuJoCo's default
+    1e-8 is out of float32's reach on a walk, where nearly every step then runs all Newton
+    iterations); 0 stops no step on convergence (MJX still stops when the cost stops
+    falling). It also sets the line search's tolerance.
     """
 
     duration: float = 8.0
@@ -139,7 +141,9 @@ class SimConfig:
             if v is not None and not (isinstance(v, int) and v >= 1):
                 raise ConfigError(f"{name} must be a positive integer, got {v!r}")
         v = self.solver_tolerance
-        if v is not None and not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+        if v is not None and not (
+            isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v >= 0
+        ):
             raise ConfigError(f"solver_tolerance must be a finite number >= 0, got {v!r}")
         if self.steps(body)[2] < 1:
             raise ConfigError("record_window holds no sample: make it longer than record_interval")

@@ -5,6 +5,7 @@ Behaviour only, never timings (the machine is shared).
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 
@@ -108,6 +109,14 @@ def test_numpy_controller_walks_in_mujoco_c():
     assert out["steps_per_s"] > 0 and out["mj_step_only_steps_per_s"] > 0
 
 
+def test_physics_baselines_get_the_rollout_s_solver_settings():
+    body = default_body()
+    config = bench.bench_config(20)
+    assert float(bench._Physics(body, config, 2, 20).model.opt.tolerance) == pytest.approx(body.mj_model.opt.tolerance)
+    full = bench._Physics(body, dataclasses.replace(config, solver_tolerance=0.0, solver_iterations=3), 2, 20)
+    assert float(full.model.opt.tolerance) == 0.0 and full.model.opt.iterations == 3
+
+
 @pytest.fixture(scope="module")
 def quick_result():
     return bench.run_benchmark(quick=True, progress=False)
@@ -129,7 +138,7 @@ def test_quick_benchmark_returns_every_figure(quick_result):
     ratios = r["ratios"]
     for key in ("fused_over_rollout", "fused_over_rollout_replay", "fused_over_python_loop", "compile_cached_s"):
         assert math.isfinite(ratios[key]) and ratios[key] > 0, key
-    for key in ("controller_overhead", "controller_overhead_vs_replay", "controller_overhead_at_equal_solver_work"):
+    for key in ("controller_overhead", "controller_overhead_vs_replay", "controller_overhead_vs_full_solver"):
         assert sorted(ratios[key]) == batches
         assert all(math.isfinite(v) for v in ratios[key].values())
     assert set(r["meets_goals"]) == set(bench.GOALS)

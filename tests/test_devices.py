@@ -1,6 +1,7 @@
 """Splitting a batch over CPU devices (quadgait.devices): layout, padding, order, equal numbers."""
 
 import json
+import math
 import os
 import subprocess
 import sys
@@ -25,7 +26,16 @@ def test_layout_splits_evenly_and_caps_the_part():
     assert devices.layout(3 * cap, 2) == (2, 3 * cap // 4, 2)  # no padding where it divides
     for batch in range(1, 9 * cap):
         n, per, calls = devices.layout(batch, 2)
+        assert calls == math.ceil(batch / (2 * cap))  # the fewest calls
         assert per <= cap and n * per * calls >= batch and n * per * calls - batch < n * calls
+
+
+def test_a_sweep_chunk_is_chunk_calls_full_calls(monkeypatch):
+    monkeypatch.setattr(devices, "count", lambda: 2)
+    assert devices.preferred_batch() == 2 * devices.DEVICE_BATCH_MAX * devices.CHUNK_CALLS
+    assert devices.layout(devices.preferred_batch(), 2) == (2, devices.DEVICE_BATCH_MAX, devices.CHUNK_CALLS)
+    monkeypatch.setattr(devices, "count", lambda: 1)
+    assert devices.preferred_batch() == 256
     assert devices.layout(1000, 1) == (1, 1000, 1)  # one device: the whole batch at once
 
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 import re
 import types
 
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -78,8 +79,20 @@ class FakeRay:
 
         return lambda fn: Task()
 
+    ready_at_once = 1  # tasks that finish together
+    idle_waits = 0  # waits that return nothing before the next task finishes
+    interrupt_at_wait: int | None = None  # the wait (counting from 1) that Ctrl-C lands in
+    waits = 0
+
     def wait(self, refs, num_returns, timeout):
-        return refs[:1], refs[1:]  # the oldest task is done
+        self.waits += 1
+        if self.waits == self.interrupt_at_wait:
+            raise KeyboardInterrupt
+        if timeout > 0 and self.idle_waits:
+            self.idle_waits -= 1
+            return [], refs
+        n = min(num_returns, self.ready_at_once)
+        return refs[:n], refs[n:]  # the oldest tasks are done
 
     def get(self, ref):
         self.collected += 1
@@ -142,8 +155,56 @@ def test_a_failed_chunk_stops_submitting_and_says_which(fake):
     assert ray.submitted == [0, 1, 2, 3] and ray.calls == ["init", "shutdown"]
 
 
+def test_max_in_flight_takes_numpy_integers(fake):
+    ray = fake(cpus=64.0)
+    list(distributed.ray_map_chunks("auto", num_cpus_per_task=1, max_in_flight=np.int64(3))(SPEC, _blocks(6), None))
+    assert ray.most_in_flight == 3
+
+
 @pytest.mark.parametrize("bad", [0, -1, 2.5, "4", True])
 def test_a_bad_max_in_flight_is_refused_at_once(fake, bad):
     fake()
     with pytest.raises(QuadgaitError, match=re.escape(f"max_in_flight must be an integer >= 1, got {bad!r}")):
         distributed.ray_map_chunks("auto", max_in_flight=bad)
+
+
+def test_fractional_cpus_per_task_count_every_slot(fake):
+    ray = fake(cpus=2.0)
+    list(distributed.ray_map_chunks("auto", num_cpus_per_task=0.2)(SPEC, _blocks(30), None))
+    assert ray.most_in_flight == 20  # 2 / 0.2 = 10 slots (not 9, as 2.0 // 0.2 gives), twice over
+
+
+def test_waits_that_find_nothing_ready_change_nothing(fake):
+    ray = fake(cpus=2.0)
+    ray.idle_waits = 5
+    got = list(distributed.ray_map_chunks("auto", num_cpus_per_task=1)(SPEC, _blocks(6), None))
+    assert [k for k, _ in got] == list(range(6)) and ray.idle_waits == 0
+
+
+def test_ctrl_c_in_a_wait_disconnects_and_cancels_nothing(fake):
+    ray = fake(cpus=2.0)
+    ray.interrupt_at_wait = 3
+    chunks = distributed.ray_map_chunks("auto", num_cpus_per_task=1)(SPEC, _blocks(10), None)
+    with pytest.raises(KeyboardInterrupt):
+        for _ in chunks:
+            pass
+    # The window of 4, one refill after chunk 0 came back (two waits), then Ctrl-C in the third.
+    assert ray.calls == ["init", "shutdown"] and ray.submitted == [0, 1, 2, 3, 4]
+
+
+def test_chunks_that_finished_beside_a_failed_one_still_come_back(fake):
+    ray = fake(cpus=2.0)
+    ray.ready_at_once = 3
+    real_get = ray.get
+
+    def get(ref):
+        if ref.k == 1:
+            raise ray.RayTaskError("chunk 1 broke")
+        return real_get(ref)
+
+    ray.get = get
+    got = []
+    with pytest.raises(sw.SweepError, match=re.escape("chunk 1 (sets 2-3) failed on a Ray worker")):
+        for k, _ in distributed.ray_map_chunks("auto", num_cpus_per_task=1)(SPEC, _blocks(10), None):
+            got.append(k)
+    assert got == [0, 2]  # finished together with chunk 1: written, so a rerun skips them

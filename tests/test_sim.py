@@ -125,7 +125,7 @@ def test_config_errors_name_the_setting():
         SimConfig(start="gallop").validate()
     with pytest.raises(ConfigError, match="dt must be in"):
         SimConfig(dt=0.5).validate()
-    for bad in (-1e-6, float("nan"), "1e-5"):
+    for bad in (-1e-6, float("nan"), "1e-5", True):
         with pytest.raises(ConfigError, match=re.escape(f"solver_tolerance must be a finite number >= 0, got {bad!r}")):
             SimConfig(solver_tolerance=bad).validate()
 
