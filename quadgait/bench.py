@@ -595,7 +595,7 @@ def _machine() -> dict[str, Any]:
     import jax
     import mujoco
 
-    from quadgait.devices import DEVICE_BATCH_MAX
+    from quadgait import devices
 
     try:
         from importlib.metadata import version
@@ -603,13 +603,9 @@ def _machine() -> dict[str, Any]:
         mjx_version = version("mujoco-mjx")
     except Exception:  # noqa: BLE001
         mjx_version = None
-    try:
-        affinity = len(os.sched_getaffinity(0))
-    except AttributeError:
-        affinity = os.cpu_count()
     return {
         "cpu_count": os.cpu_count(),
-        "cpu_affinity": affinity,
+        "cpu_affinity": devices.usable_cores(),
         "processor": platform.processor() or platform.machine(),
         "platform": platform.platform(),
         "python": platform.python_version(),
@@ -618,8 +614,8 @@ def _machine() -> dict[str, Any]:
         "mujoco": mujoco.__version__,
         "mujoco_mjx": mjx_version,
         "device": str(jax.devices()[0]),
-        "devices": jax.local_device_count(),  # the batch is split over these (quadgait.devices)
-        "device_batch_max": DEVICE_BATCH_MAX,
+        "devices": devices.count(),  # the batch is split over these (quadgait.devices)
+        "device_batch_max": devices.DEVICE_BATCH_MAX,
         "backend": jax.default_backend(),
         "loadavg_start": list(os.getloadavg()),
     }
@@ -705,7 +701,7 @@ def run_benchmark(
         # them), then time the fused rollout and physics alone side by side.
         fused, physics, replay, full_solver = {}, {}, {}, {}
         controls = replay_controls(body, TABLE1, total_steps)
-        full_config = dataclasses.replace(config, solver_tolerance=0.0)  # every Newton iteration, every step
+        full_config = dataclasses.replace(config, solver_tolerance=0.0)  # no step stops on convergence
         for b in batches:
             t0 = time.perf_counter()
             fused_job, physics_job = _Fused(body, config, b), _Physics(body, config, b, total_steps, controls)
@@ -785,7 +781,7 @@ def run_benchmark(
     overhead = {b: 1.0 - fused_rate[b] / physics_rate[b] for b in batches}
     overhead_replay = {b: 1.0 - fused_rate[b] / replay_rate[b] for b in batches}
     full_rate = {b: full_solver[b]["steps_per_s"] for b in batches}
-    overhead_equal = {b: 1.0 - fused_rate[b] / full_rate[b] for b in batches}
+    overhead_full = {b: 1.0 - fused_rate[b] / full_rate[b] for b in batches}
     ratios = {
         "reference_batch": ref_b,
         "rollout_batch": roll_b,
@@ -793,7 +789,7 @@ def run_benchmark(
         "fused_over_rollout_replay": ref_fused / rollout_replay_rate[roll_b],
         "controller_overhead": overhead,
         "controller_overhead_vs_replay": overhead_replay,
-        "controller_overhead_vs_full_solver": overhead_equal,
+        "controller_overhead_vs_full_solver": overhead_full,
         "fused_over_python_loop": ref_fused / loop["steps_per_s"],
         "best_fused_over_python_loop": max(fused_rate.values()) / loop["steps_per_s"],
         "mjx_physics_over_rollout": physics_rate[ref_b] / ref_rollout,
@@ -886,7 +882,7 @@ def format_report(result: dict[str, Any]) -> str:
     overhead = by_batch(ratios["controller_overhead"])
     overhead_replay = by_batch(ratios.get("controller_overhead_vs_replay", {}))
     full = by_batch(result.get("mjx_physics_full_solver_steps_per_s", {}))
-    overhead_equal = by_batch(ratios.get("controller_overhead_vs_full_solver", {}))
+    overhead_full = by_batch(ratios.get("controller_overhead_vs_full_solver", {}))
     meets = result.get("meets_goals", {})
     s, m = result["settings"], result["machine"]
     mark = lambda key: "ok" if meets.get(key) else "MISSED"  # noqa: E731
@@ -906,7 +902,7 @@ def format_report(result: dict[str, Any]) -> str:
         lines.append(
             f"{b:6d}  {_fmt_rate(fused[b])}  {_fmt_rate(physics[b])}  {_fmt_rate(replay.get(b, na))}  "
             f"{_fmt_rate(full.get(b, na))}       {_fmt_share(overhead[b], 7)}  {_fmt_share(overhead_replay.get(b, na), 8)}  "
-            f"{_fmt_share(overhead_equal.get(b, na), 12)}"
+            f"{_fmt_share(overhead_full.get(b, na), 12)}"
         )
     lines.append("")
     loop = result["python_loop_steps_per_s"]
@@ -928,7 +924,7 @@ def format_report(result: dict[str, Any]) -> str:
         f"{mark('fused_over_rollout')}  (vs replayed: {ratios.get('fused_over_rollout_replay', na):.2f})",
         f"  controller overhead     {max(overhead.values()) * 100:6.1f}%   goal {GOALS['controller_overhead']:>22}  "
         f"{mark('controller_overhead')}  (max vs replayed: {_fmt_share(max(overhead_replay.values(), default=na), 0)}, "
-        f"vs all iterations: {_fmt_share(max(overhead_equal.values(), default=na), 0)})",
+        f"vs all iterations: {_fmt_share(max(overhead_full.values(), default=na), 0)})",
         f"  fused / python loop     {ratios['fused_over_python_loop']:7.2f}   goal {GOALS['fused_over_python_loop']:>22}  "
         f"{mark('fused_over_python_loop')}",
         f"  compile, warm cache     {ratios['compile_cached_s']:6.2f}s   goal {GOALS['compile_cached_s']:>22}  "

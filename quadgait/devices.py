@@ -42,14 +42,15 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["CHUNK_CALLS", "DEVICE_BATCH_MAX", "ENV_VAR", "configure", "count", "layout", "map_batch", "preferred_batch"]
+__all__ = ["CHUNK_CALLS", "DEVICE_BATCH_MAX", "ENV_VAR", "configure", "count", "layout", "map_batch", "preferred_batch", "usable_cores"]
 
 DEVICE_BATCH_MAX = 32
 CHUNK_CALLS = 4  # a sweep chunk of preferred_batch() sets runs as this many calls
 ENV_VAR = "QUADGAIT_CPU_DEVICES"
 
 
-def _cores() -> int:
+def usable_cores() -> int:
+    """The cores this process may run on (its CPU affinity), else the machine's count."""
     try:
         return len(os.sched_getaffinity(0))
     except (AttributeError, OSError):
@@ -67,7 +68,7 @@ def configure(n: int | None = None) -> bool:
     if n is None:
         text = os.environ.get(ENV_VAR, "").strip()
         try:
-            n = int(text) if text else _cores()
+            n = int(text) if text else usable_cores()
         except ValueError:
             return False
     if n < 1:

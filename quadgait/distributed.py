@@ -51,9 +51,9 @@ from __future__ import annotations
 
 import functools
 import itertools
+import logging
 import math
 import operator
-import logging
 import warnings
 from collections.abc import Iterator
 from typing import Any

@@ -13,6 +13,7 @@ import pytest
 
 from quadgait import devices
 from quadgait.sim import simulate
+
 from .conftest import TINY
 
 
