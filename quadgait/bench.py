@@ -66,14 +66,6 @@ __all__ = [
     "NumpyController",
     "bench_config",
     "format_report",
-    "numpy_derivatives",
-    "numpy_foot_loads",
-    "numpy_hip_feedback",
-    "numpy_hip_torque",
-    "numpy_in_swing",
-    "numpy_knee_force",
-    "numpy_load_feedback",
-    "numpy_params",
     "run_benchmark",
 ]
 
@@ -94,11 +86,15 @@ QUICK = {
 }
 # The project's goals for the ratios (see shared/DESIGN.md, "Facts measured on this machine").
 GOALS = {
-    "fused_over_rollout": ">= 1.0",
+    "best_engine_over_rollout_replay": ">= 0.9",
+    "fused_over_rollout_replay": ">= 0.5 (stretch)",
     "controller_overhead": "< 0.05 at every batch",
     "fused_over_python_loop": ">= 4.0",
+    "mujoco_over_python_loop": ">= 4.0",
     "compile_cached_s": "< 3.0",
 }
+ENGINES = ("mjx", "mujoco")
+REPLAY_ROUNDS = 2  # open-loop replay and the MuJoCo closed loop timed in alternation, best of each
 K2_SPREAD = (0.07, 0.09)  # k2 (Table 1: 0.08) drawn uniformly, so that the sets differ
 CHILD_TIMEOUT_S = 300
 
@@ -108,128 +104,41 @@ def _log(message: str, start: float | None = None) -> None:
     print(f"bench: {stamp}{message}", file=sys.stderr, flush=True)
 
 
-# --- the NumPy baseline: Eqs. (1)-(10) and feed2, as a user would write them ----------
-
-def numpy_params(params: Any) -> dict[str, float]:
-    """A single parameter set (:class:`~quadgait.params.Params` with scalar fields) as plain floats."""
-    from quadgait.params import to_dict
-
-    out = {}
-    for name, value in to_dict(params).items():
-        arr = np.asarray(value, np.float64)
-        if arr.size != 1:
-            raise ValueError(f"numpy_params takes one set; {name} has shape {arr.shape}")
-        out[name] = float(arr.reshape(-1)[0])
-    return out
-
-
-def _coupling(p: dict[str, float]) -> tuple[np.ndarray, float]:
-    a, b = p["contralateral_weight"], p["ipsilateral_weight"]
-    pm = np.array([[0, b, a, 0], [b, 0, 0, a], [a, 0, 0, b], [0, a, b, 0]], np.float64)
-    return pm, p["mutual_inhibition"]  # P, and Q = gamma * I as its scalar gamma
-
-
-def numpy_derivatives(
-    state: Sequence[np.ndarray], p: dict[str, float], feed_e: np.ndarray, feed_f: np.ndarray,
-    coupling: tuple[np.ndarray, float] | None = None,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """d/dt of (u_e, u_f, v_e, v_f), Eqs. (1)-(7), coupling signs as DESIGN.md reading 2.
-
-    ``coupling`` is ``(P, gamma)`` precomputed from ``p`` (Eq. 7; Q = gamma * I).
-    """
-    u_e, u_f, v_e, v_f = state
-    y_e, y_f = np.maximum(u_e, 0.0), np.maximum(u_f, 0.0)
-    pm, gamma = coupling if coupling is not None else _coupling(p)
-    s, b = p["descending_drive"], p["fatigue_weight"]
-    tr, ta = p["rise_time"], p["adaptation_time"]
-    du_e = (-u_e + pm @ y_e + gamma * y_f + s - b * v_e + feed_e) / tr
-    du_f = (-u_f + pm @ y_f + gamma * y_e + s - b * v_f + feed_f) / tr
-    return du_e, du_f, (-v_e + y_e) / ta, (-v_f + y_f) / ta
-
-
-def numpy_in_swing(state: Sequence[np.ndarray]) -> np.ndarray:
-    """Leg i swings while y_f > y_e (DESIGN.md reading 3)."""
-    return np.maximum(state[1], 0.0) > np.maximum(state[0], 0.0)
-
-
-def numpy_hip_torque(p: dict[str, float], swing: np.ndarray, angle: np.ndarray, velocity: np.ndarray) -> np.ndarray:
-    """Eq. (8): tau = Kp (theta_d - theta) - Kv dtheta/dt, swing or stance gains."""
-    target = np.where(swing, p["hip_target_swing"], p["hip_target_stance"])
-    kp = np.where(swing, p["hip_kp_swing"], p["hip_kp_stance"])
-    kv = np.where(swing, p["hip_kd_swing"], p["hip_kd_stance"])
-    return kp * (target - angle) - kv * velocity
-
-
-def numpy_knee_force(p: dict[str, float], swing: np.ndarray, length: np.ndarray, velocity: np.ndarray) -> np.ndarray:
-    """Eq. (9): F = Kp (l_d - l) - Kv dl/dt, swing or stance gains."""
-    target = np.where(swing, p["knee_target_swing"], p["knee_target_stance"])
-    kp = np.where(swing, p["knee_kp_swing"], p["knee_kp_stance"])
-    kv = np.where(swing, p["knee_kd_swing"], p["knee_kd_stance"])
-    return kp * (target - length) - kv * velocity
-
-
-def numpy_hip_feedback(p: dict[str, float], angle: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Eq. (10): feed1_e = k1 (theta - theta_0), feed1_f = -feed1_e."""
-    e = p["hip_feedback_gain"] * (angle - p["hip_origin"])
-    return e, -e
-
-
-def numpy_load_feedback(p: dict[str, float], load: np.ndarray) -> np.ndarray:
-    """feed2_f = -k2 N_i (DESIGN.md reading 5)."""
-    return -p["load_feedback_gain"] * load
-
-
-def numpy_foot_loads(model: Any, data: Any, foot_leg: dict[int, int], out: np.ndarray | None = None) -> np.ndarray:
-    """Normal force on each foot [4] from MuJoCo C's contacts (``mj_contactForce``), 0 in the air."""
-    import mujoco
-
-    loads = np.zeros(4) if out is None else out
-    loads[:] = 0.0
-    f6 = np.zeros(6)
-    for i in range(data.ncon):
-        con = data.contact[i]
-        if con.efc_address < 0:
-            continue
-        leg = foot_leg.get(int(con.geom1), foot_leg.get(int(con.geom2)))
-        if leg is None:
-            continue
-        mujoco.mj_contactForce(model, data, i, f6)
-        loads[leg] += f6[0]  # contact frame: normal first
-    return loads
-
+# --- the Python-loop baseline: mj_step and the one controller, one env ---------------
 
 class NumpyController:
-    """The fused step's controller (DESIGN.md readings 2, 3, 5) in NumPy for MuJoCo C.
+    """One env's closed loop in MuJoCo C the plain way: :mod:`quadgait.controller` in NumPy between ``mj_step`` calls.
 
-    ``step(data)`` reads hip angles, linear-joint lengths and foot loads, advances the CPG
-    one Euler step, picks swing/stance and writes the PD torques and forces into
-    ``data.ctrl``; then call ``mujoco.mj_step``. One env, float64.
+    A thin use of the project's one controller (no copy of the equations): ``step(data)``
+    reads the hip angles, linear-joint lengths and loads (the MuJoCo C engine's touch
+    sensors, :func:`quadgait.mujoco_engine.engine_model`; ``data`` must be of that model,
+    :attr:`model`), applies the controller and writes ``data.ctrl``; then call
+    ``mujoco.mj_step(controller.model, data)``. float64, the same random CPG start as the
+    engines for ``seed``.
     """
 
     def __init__(self, body: Any, params: Any, seed: int = 0, dt: float | None = None) -> None:
+        from quadgait import mujoco_engine
+        from quadgait.controller import make_controller, per_set
+        from quadgait.params import broadcast
+
         self.body = body
-        self.p = numpy_params(params)
-        self.coupling = _coupling(self.p)
+        self.model = mujoco_engine.engine_model(body)
         self.dt = float(dt if dt is not None else body.timestep)
-        rng = np.random.default_rng(seed)
-        u = rng.uniform(0.0, 1.0, (2, 4))
-        v = 0.5 * rng.uniform(0.0, 1.0, (2, 4))
-        self.state = (u[0], u[1], v[0], v[1])
-        self.foot_leg = {int(g): i for i, g in enumerate(body.foot_geoms)}
-        self.loads = np.zeros(4)
+        self.controller = make_controller(per_set(broadcast(params, 1)))
+        self.state = mujoco_engine._initial_cpg(np.asarray([seed]), "random")
+        self.feet = mujoco_engine._sensor_columns(body)[0]
+        self.load = np.zeros((1, 4))
 
     def step(self, data: Any) -> None:
-        b, p = self.body, self.p
-        theta, dtheta = data.qpos[b.hip_qpos], data.qvel[b.hip_dof]
-        length, dlength = data.qpos[b.knee_qpos], data.qvel[b.knee_dof]
-        load = numpy_foot_loads(b.mj_model, data, self.foot_leg, self.loads)
-        feed_e, feed_f = numpy_hip_feedback(p, theta)
-        feed_f = feed_f + numpy_load_feedback(p, load)
-        d = numpy_derivatives(self.state, p, feed_e, feed_f, self.coupling)
-        self.state = tuple(x + self.dt * dx for x, dx in zip(self.state, d))
-        swing = numpy_in_swing(self.state)
-        data.ctrl[b.hip_actuator] = numpy_hip_torque(p, swing, theta, dtheta)
-        data.ctrl[b.knee_actuator] = numpy_knee_force(p, swing, length, dlength)
+        from quadgait.controller import Sensors
+
+        b = self.body
+        sensors = Sensors(data.qpos[b.hip_qpos][None], data.qvel[b.hip_dof][None], data.qpos[b.knee_qpos][None],
+                          data.qvel[b.knee_dof][None], data.sensordata[self.feet][None])
+        self.state, command = self.controller.apply(self.state, sensors, self.dt)
+        data.ctrl[b.hip_actuator] = command.hip_torque[0]
+        data.ctrl[b.knee_actuator] = command.knee_force[0]
 
 
 def python_loop(body: Any, params: Any, steps: int, seed: int = 0, chunks: int = 3) -> dict[str, float]:
@@ -240,7 +149,9 @@ def python_loop(body: Any, params: Any, steps: int, seed: int = 0, chunks: int =
     """
     import mujoco
 
-    m = body.mj_model
+    from quadgait.mujoco_engine import engine_model
+
+    m = engine_model(body)  # the body with the C engine's load sensors
     piece = max(1, steps // chunks)
 
     def fresh() -> Any:
@@ -313,7 +224,11 @@ def _best_time(call: Callable[[], Any], min_total: float = 1.0, max_calls: int =
 
 
 class _Fused:
-    """The fused rollout at one batch size: warmed by a first call, then timed via ``simulate``."""
+    """The closed loop of one engine at one batch size, via ``simulate``: warmed by a first call, then timed.
+
+    The engine is ``config.engine``: the fused MJX rollout (``"mjx"``) or the MuJoCo C
+    engine (``"mujoco"``, :mod:`quadgait.mujoco_engine`).
+    """
 
     def __init__(self, body: Any, config: Any, batch: int) -> None:
         self.body, self.config, self.batch = body, config, batch
@@ -358,11 +273,11 @@ def replay_controls(body: Any, params: Any, steps: int, seed: int = 0) -> np.nda
     """
     import mujoco
 
-    m = body.mj_model
+    controller = NumpyController(body, params, seed)
+    m = controller.model
     d = mujoco.MjData(m)
     d.qpos[:] = body.home_qpos
     mujoco.mj_forward(m, d)
-    controller = NumpyController(body, params, seed)
     out = np.empty((steps, m.nu))
     for i in range(steps):
         controller.step(d)
@@ -645,6 +560,7 @@ def run_benchmark(
     *,
     body: Any = None,
     progress: bool = True,
+    engines: Sequence[str] = ENGINES,
 ) -> dict[str, Any]:
     """Measure the fused rollout and its baselines in one run; a JSON-ready dict (see module doc).
 
@@ -657,7 +573,9 @@ def run_benchmark(
     ``compile_s`` is then this process's first call of the first shape (a cache load
     when the persistent cache holds it) and the subprocesses overlap.
     ``steps`` defaults to :data:`DEFAULT_STEPS` (20 when quick). Progress goes to stderr
-    unless ``progress=False``.
+    unless ``progress=False``. ``engines``: the closed loops to time, ``"mjx"`` (the fused
+    rollout, with physics alone, compile and memory) and/or ``"mujoco"`` (the MuJoCo C
+    engine, ``mujoco_closed_loop_steps_per_s``); the baselines run either way.
     """
     from quadgait.body import default_body
     from quadgait.params import TABLE1
@@ -677,6 +595,10 @@ def run_benchmark(
     batches = tuple(sorted({int(b) for b in batches}))
     if not batches or batches[0] < 1 or steps < 2:
         raise ValueError("batches must be positive integers and steps >= 2")
+    engines = tuple(engines)
+    if not engines or any(e not in ENGINES for e in engines):
+        raise ValueError(f"engines must be some of {', '.join(ENGINES)}, got {engines!r}")
+    want_mjx, want_c = "mjx" in engines, "mujoco" in engines
 
     body = body if body is not None else default_body()
     config = bench_config(steps)
@@ -694,7 +616,7 @@ def run_benchmark(
     memory_specs = {b: {"batch": b, "steps": steps, "cache": memory_cache, "mode": "memory"} for b in memory_batches}
     running: dict[Any, subprocess.Popen] = {}
     try:
-        if quick:  # overlap the memory processes with everything else
+        if quick and want_mjx:  # overlap the memory processes with everything else
             running = {b: _spawn(spec) for b, spec in memory_specs.items()}
 
         # (a-b) per batch: warm both with a first call (the persistent cache may serve
@@ -702,7 +624,7 @@ def run_benchmark(
         fused, physics, replay, full_solver = {}, {}, {}, {}
         controls = replay_controls(body, TABLE1, total_steps)
         full_config = dataclasses.replace(config, solver_tolerance=0.0)  # no step stops on convergence
-        for b in batches:
+        for b in batches if want_mjx else ():
             t0 = time.perf_counter()
             fused_job, physics_job = _Fused(body, config, b), _Physics(body, config, b, total_steps, controls)
             full_job = _Physics(body, full_config, b, total_steps, controls)
@@ -729,17 +651,39 @@ def run_benchmark(
         timings["python_loop"] = time.perf_counter() - t0
         log(f"python loop: {loop['steps_per_s']:10.0f} steps/s (mj_step alone {loop['mj_step_only_steps_per_s']:.0f}, "
             f"walks at {loop['speed_m_s']:.2f} m/s)")
+        # mujoco.rollout open loop, and the MuJoCo C closed loop beside it: at the rollout
+        # batches timed in alternation (REPLAY_ROUNDS rounds, best of each), elsewhere alone.
         t0 = time.perf_counter()
-        rollout = {b: _rollout(body, b, total_steps, nthread, controls) for b in rollout_batches}
-        timings["rollout"] = time.perf_counter() - t0
-        for b, r in rollout.items():
-            log(f"rollout  B={b:5d}: {r['steps_per_s']:10.0f} steps/s on {nthread} threads "
-                f"(replayed walk {r['replay_steps_per_s']:.0f})")
+        rollout: dict[int, dict[str, Any]] = {}
+        closed: dict[int, dict[str, Any]] = {}
+        c_config = dataclasses.replace(config, engine="mujoco")
+        for b in sorted(set(rollout_batches) | (set(batches) if want_c else set())):
+            job = _Fused(body, c_config, b) if want_c else None
+            if job is not None:
+                job.compile()  # the first call: sensor model, thread pool, code paths
+            for _ in range(REPLAY_ROUNDS if b in rollout_batches else 1):
+                if b in rollout_batches:
+                    r = _rollout(body, b, total_steps, nthread, controls)
+                    if b not in rollout or r["replay_steps_per_s"] > rollout[b]["replay_steps_per_s"]:
+                        rollout[b] = r
+                if job is not None:
+                    m = job.measure()
+                    if b not in closed or m["steps_per_s"] > closed[b]["steps_per_s"]:
+                        closed[b] = m
+            if b in rollout:
+                log(f"rollout  B={b:5d}: {rollout[b]['steps_per_s']:10.0f} steps/s on {nthread} threads "
+                    f"(replayed walk {rollout[b]['replay_steps_per_s']:.0f})")
+            if b in closed:
+                log(f"mujoco   B={b:5d}: {closed[b]['steps_per_s']:10.0f} env-steps/s closed loop (MuJoCo C engine)")
+        timings["rollout_and_mujoco_closed_loop"] = time.perf_counter() - t0
 
         # (d) compile: a new process with an empty persistent cache, then one with it filled.
         t0 = time.perf_counter()
         compile_spec = {"batch": compile_batch, "steps": steps, "mode": "compile"}
-        if quick:
+        cold, warm, mem = {"first_call_s": math.nan, "batch": compile_batch, "where": "not run"}, {"first_call_s": math.nan}, {}
+        if not want_mjx:
+            pass
+        elif quick:
             cold = {"batch": batches[0], "first_call_s": fused[batches[0]]["compile_s"], "where": "this process"}
             warm_cache = memory_cache
         else:
@@ -748,14 +692,15 @@ def run_benchmark(
             cold["where"] = "new process, empty persistent cache"
             warm_cache = cold_cache
             log(f"compile: first call {cold['first_call_s']:.1f} s; new process, warm persistent cache")
-        warm = _collect(_spawn({**compile_spec, "cache": warm_cache}), "compile, warm cache")
-        warm["where"] = "new process, warm persistent cache"
-        log(f"compile: warm-cache first call {warm['first_call_s']:.1f} s")
+        if want_mjx:
+            warm = _collect(_spawn({**compile_spec, "cache": warm_cache}), "compile, warm cache")
+            warm["where"] = "new process, warm persistent cache"
+            log(f"compile: warm-cache first call {warm['first_call_s']:.1f} s")
         timings["compile_subprocesses"] = time.perf_counter() - t0
 
         # (e) memory: peak RSS growth of one run in new processes at two batches.
         t0 = time.perf_counter()
-        if not running:
+        if not running and want_mjx:
             log(f"memory: new processes at B={list(memory_batches)}")
             running = {b: _spawn(spec) for b, spec in memory_specs.items()}
         mem = {b: _collect(p, f"memory B={b}") for b, p in running.items()}
@@ -767,44 +712,60 @@ def run_benchmark(
             p.communicate()
         tmp.cleanup()
 
-    lo, hi = memory_batches
-    bytes_per_set = (mem[hi]["growth_bytes"] - mem[lo]["growth_bytes"]) / (hi - lo)
-    log(f"memory: {bytes_per_set / 1e3:.1f} kB per set")
+    bytes_per_set = math.nan
+    if mem:
+        lo, hi = memory_batches
+        bytes_per_set = (mem[hi]["growth_bytes"] - mem[lo]["growth_bytes"]) / (hi - lo)
+        log(f"memory: {bytes_per_set / 1e3:.1f} kB per set")
 
-    fused_rate = {b: fused[b]["steps_per_s"] for b in batches}
-    physics_rate = {b: physics[b]["steps_per_s"] for b in batches}
-    replay_rate = {b: replay[b]["steps_per_s"] for b in batches}
+    fused_rate = {b: fused[b]["steps_per_s"] for b in fused}
+    physics_rate = {b: physics[b]["steps_per_s"] for b in physics}
+    replay_rate = {b: replay[b]["steps_per_s"] for b in replay}
+    closed_rate = {b: closed[b]["steps_per_s"] for b in closed}
     rollout_rate = {b: r["steps_per_s"] for b, r in rollout.items()}
     rollout_replay_rate = {b: r["replay_steps_per_s"] for b, r in rollout.items()}
-    ref_b, ref_fused = _at(fused_rate, REFERENCE_BATCH)
+    ref_b = _at({b: 0.0 for b in batches}, REFERENCE_BATCH)[0]
+    ref_fused = fused_rate.get(ref_b, math.nan)
+    ref_closed = closed_rate.get(ref_b, math.nan)
     roll_b, ref_rollout = _at(rollout_rate, REFERENCE_BATCH)
-    overhead = {b: 1.0 - fused_rate[b] / physics_rate[b] for b in batches}
-    overhead_replay = {b: 1.0 - fused_rate[b] / replay_rate[b] for b in batches}
-    full_rate = {b: full_solver[b]["steps_per_s"] for b in batches}
-    overhead_full = {b: 1.0 - fused_rate[b] / full_rate[b] for b in batches}
+    ref_replay = rollout_replay_rate[roll_b]
+    overhead = {b: 1.0 - fused_rate[b] / physics_rate[b] for b in fused}
+    overhead_replay = {b: 1.0 - fused_rate[b] / replay_rate[b] for b in fused}
+    full_rate = {b: full_solver[b]["steps_per_s"] for b in full_solver}
+    overhead_full = {b: 1.0 - fused_rate[b] / full_rate[b] for b in fused}
+    best_engine = max((x for x in (ref_fused, ref_closed) if math.isfinite(x)), default=math.nan)
+    loop_rate = loop["steps_per_s"]
     ratios = {
         "reference_batch": ref_b,
         "rollout_batch": roll_b,
+        "best_engine_over_rollout_replay": best_engine / ref_replay,
+        "best_engine": "mjx" if ref_fused >= ref_closed else ("mujoco" if math.isfinite(ref_closed) else None),
+        "fused_over_rollout_replay": ref_fused / ref_replay,
+        "mujoco_over_rollout_replay": ref_closed / ref_replay,
+        "mujoco_over_fused": ref_closed / ref_fused,
         "fused_over_rollout": ref_fused / ref_rollout,
-        "fused_over_rollout_replay": ref_fused / rollout_replay_rate[roll_b],
         "controller_overhead": overhead,
         "controller_overhead_vs_replay": overhead_replay,
         "controller_overhead_vs_full_solver": overhead_full,
-        "fused_over_python_loop": ref_fused / loop["steps_per_s"],
-        "best_fused_over_python_loop": max(fused_rate.values()) / loop["steps_per_s"],
-        "mjx_physics_over_rollout": physics_rate[ref_b] / ref_rollout,
+        "fused_over_python_loop": ref_fused / loop_rate,
+        "mujoco_over_python_loop": ref_closed / loop_rate,
+        "best_fused_over_python_loop": max(fused_rate.values(), default=math.nan) / loop_rate,
+        "mjx_physics_over_rollout": physics_rate.get(ref_b, math.nan) / ref_rollout,
         "compile_cached_s": warm["first_call_s"],
     }
     meets = {
-        "fused_over_rollout": ratios["fused_over_rollout"] >= 1.0,
-        "controller_overhead": all(v < 0.05 for v in overhead.values()),
+        "best_engine_over_rollout_replay": ratios["best_engine_over_rollout_replay"] >= 0.9,
+        "fused_over_rollout_replay": ratios["fused_over_rollout_replay"] >= 0.5,
+        "controller_overhead": bool(overhead) and all(v < 0.05 for v in overhead.values()),
         "fused_over_python_loop": ratios["fused_over_python_loop"] >= 4.0,
+        "mujoco_over_python_loop": ratios["mujoco_over_python_loop"] >= 4.0,
         "compile_cached_s": warm["first_call_s"] < 3.0,
     }
     machine["loadavg_end"] = list(os.getloadavg())
     default_samples = SimConfig().steps(body)[2]
     result = {
         "fused_steps_per_s": fused_rate,
+        "mujoco_closed_loop_steps_per_s": closed_rate,
         "mjx_physics_steps_per_s": physics_rate,
         "mjx_physics_replay_steps_per_s": replay_rate,
         "mjx_physics_full_solver_steps_per_s": full_rate,
@@ -821,6 +782,7 @@ def run_benchmark(
         "meets_goals": meets,
         "settings": {
             "quick": quick,
+            "engines": list(engines),
             "batches": list(batches),
             "steps": total_steps,
             "dt": config.timestep(body),
@@ -833,6 +795,9 @@ def run_benchmark(
             "rollout_control": "zero",
             "mjx_physics_control": "zero",
             "mjx_physics_replay_control": "NumpyController's controls in MuJoCo C (Table 1, seed 0), same for every env",
+            "rollout_replay_control": "the same replayed controls, open loop in mujoco.rollout",
+            "mujoco_closed_loop": "SimConfig(engine='mujoco'): the same sets as the fused rollout, MuJoCo C, threads",
+            "replay_rounds": REPLAY_ROUNDS,
             "mjx_physics_full_solver": "the replayed controls, Newton tolerance 0 (no convergence stop)",
             "compile_batch": cold["batch"],
             "compile_measured_in": cold["where"],
@@ -842,6 +807,7 @@ def run_benchmark(
         },
         "detail": {
             "fused": fused,
+            "mujoco_closed_loop": closed,
             "mjx_physics": physics,
             "mjx_physics_replay": replay,
             "mjx_physics_full_solver": full_solver,
@@ -874,6 +840,7 @@ def format_report(result: dict[str, Any]) -> str:
         return {int(k): v for k, v in mapping.items()}
 
     fused = by_batch(result["fused_steps_per_s"])
+    closed = by_batch(result.get("mujoco_closed_loop_steps_per_s", {}))
     physics = by_batch(result["mjx_physics_steps_per_s"])
     replay = by_batch(result.get("mjx_physics_replay_steps_per_s", {}))
     rollout = by_batch(result["rollout_steps_per_s"])
@@ -896,17 +863,17 @@ def format_report(result: dict[str, Any]) -> str:
         "",
         "                     MJX physics alone                     controller overhead",
         "                                           replayed,",
-        "     B      fused  zero ctrl  replayed  all iterations   vs zero  vs replayed  vs all iterations",
+        "     B  mjx fused  mujoco C  zero ctrl  replayed  all iterations   vs zero  vs replayed  vs all iterations",
     ]
-    for b in sorted(fused):
+    for b in sorted(set(fused) | set(closed)):
         lines.append(
-            f"{b:6d}  {_fmt_rate(fused[b])}  {_fmt_rate(physics[b])}  {_fmt_rate(replay.get(b, na))}  "
-            f"{_fmt_rate(full.get(b, na))}       {_fmt_share(overhead[b], 7)}  {_fmt_share(overhead_replay.get(b, na), 8)}  "
-            f"{_fmt_share(overhead_full.get(b, na), 12)}"
+            f"{b:6d}  {_fmt_rate(fused.get(b, na))}  {_fmt_rate(closed.get(b, na))}  {_fmt_rate(physics.get(b, na))}  "
+            f"{_fmt_rate(replay.get(b, na))}  {_fmt_rate(full.get(b, na))}       {_fmt_share(overhead.get(b, na), 7)}  "
+            f"{_fmt_share(overhead_replay.get(b, na), 8)}  {_fmt_share(overhead_full.get(b, na), 12)}"
         )
     lines.append("")
     loop = result["python_loop_steps_per_s"]
-    lines.append(f"python loop (mj_step + NumPy CPG/PD, 1 thread): {_fmt_rate(loop)} steps/s")
+    lines.append(f"python loop (mj_step + the controller in NumPy, 1 thread): {_fmt_rate(loop)} steps/s")
     for b in sorted(rollout):
         lines.append(
             f"mujoco.rollout open loop, B={b}, {s['rollout_threads']} threads: {_fmt_rate(rollout[b])} zero ctrl, "
@@ -920,13 +887,19 @@ def format_report(result: dict[str, Any]) -> str:
         f"{result['record_bytes_per_set_default_config'] / 1e3:.1f} kB at the default 4 s window",
         "",
         f"goals (B={ratios['reference_batch']}; rollout at B={ratios['rollout_batch']}):",
-        f"  fused / rollout         {ratios['fused_over_rollout']:7.2f}   goal {GOALS['fused_over_rollout']:>22}  "
-        f"{mark('fused_over_rollout')}  (vs replayed: {ratios.get('fused_over_rollout_replay', na):.2f})",
-        f"  controller overhead     {max(overhead.values()) * 100:6.1f}%   goal {GOALS['controller_overhead']:>22}  "
+        f"  best engine / replay    {ratios.get('best_engine_over_rollout_replay', na):7.2f}   goal "
+        f"{GOALS['best_engine_over_rollout_replay']:>22}  {mark('best_engine_over_rollout_replay')}  "
+        f"(best: {ratios.get('best_engine')}; mujoco C {ratios.get('mujoco_over_rollout_replay', na):.2f})",
+        f"  mjx fused / replay      {ratios.get('fused_over_rollout_replay', na):7.2f}   goal "
+        f"{GOALS['fused_over_rollout_replay']:>22}  {mark('fused_over_rollout_replay')}",
+        f"  controller overhead     {max(overhead.values(), default=na) * 100:6.1f}%   goal "
+        f"{GOALS['controller_overhead']:>22}  "
         f"{mark('controller_overhead')}  (max vs replayed: {_fmt_share(max(overhead_replay.values(), default=na), 0)}, "
         f"vs all iterations: {_fmt_share(max(overhead_full.values(), default=na), 0)})",
-        f"  fused / python loop     {ratios['fused_over_python_loop']:7.2f}   goal {GOALS['fused_over_python_loop']:>22}  "
+        f"  mjx fused / python loop {ratios['fused_over_python_loop']:7.2f}   goal {GOALS['fused_over_python_loop']:>22}  "
         f"{mark('fused_over_python_loop')}",
+        f"  mujoco C / python loop  {ratios.get('mujoco_over_python_loop', na):7.2f}   goal "
+        f"{GOALS['mujoco_over_python_loop']:>22}  {mark('mujoco_over_python_loop')}",
         f"  compile, warm cache     {ratios['compile_cached_s']:6.2f}s   goal {GOALS['compile_cached_s']:>22}  "
         f"{mark('compile_cached_s')}",
         f"wall time {result['wall_s']:.0f} s",

@@ -72,6 +72,7 @@ class Body:
     home_qpos: np.ndarray  # start posture (keyframe "home", else qpos0)
     leg_length: float  # hip to foot centre in the start posture (m)
     total_mass: float
+    xml: str = ""  # the MJCF text (the MuJoCo C engine adds its sensors to it)
 
     @property
     def timestep(self) -> float:
@@ -109,7 +110,20 @@ def _ids(m: mujoco.MjModel, kind: mujoco.mjtObj, names: Sequence[str]) -> np.nda
     return np.asarray(out, np.int32)
 
 
-def _from_mj_model(m: mujoco.MjModel, xml_hash: str, source: str) -> Body:
+def _check_free_trunk(m: mujoco.MjModel, trunk_body: int) -> None:
+    """The trunk must hang on a free joint at qpos[0:7] / qvel[0:6]: position, speed and falls read it there."""
+    joints = [j for j in range(m.njnt) if m.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE]
+    if not joints:
+        raise BodyError("the model has no free joint: the trunk must be free (a <freejoint/> in body 'trunk')")
+    j = joints[0]
+    if len(joints) > 1 or int(m.jnt_bodyid[j]) != trunk_body or m.jnt_qposadr[j] != 0 or m.jnt_dofadr[j] != 0:
+        raise BodyError(
+            "the trunk's free joint must be the model's only free joint and its first joint "
+            "(qpos[0:7], qvel[0:6]): declare <freejoint/> first in body 'trunk'"
+        )
+
+
+def _from_mj_model(m: mujoco.MjModel, xml_hash: str, source: str, xml: str = "") -> Body:
     hips = _ids(m, mujoco.mjtObj.mjOBJ_JOINT, [f"{leg}_hip" for leg in LEGS])
     knees = _ids(m, mujoco.mjtObj.mjOBJ_JOINT, [f"{leg}_knee" for leg in LEGS])
     if not np.all(m.jnt_type[hips] == mujoco.mjtJoint.mjJNT_HINGE):
@@ -122,6 +136,7 @@ def _from_mj_model(m: mujoco.MjModel, xml_hash: str, source: str) -> Body:
     trunk_geom = int(_ids(m, mujoco.mjtObj.mjOBJ_GEOM, ["trunk"])[0])
     floor = int(_ids(m, mujoco.mjtObj.mjOBJ_GEOM, ["floor"])[0])
     trunk_body = int(_ids(m, mujoco.mjtObj.mjOBJ_BODY, ["trunk"])[0])
+    _check_free_trunk(m, trunk_body)
     key = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_KEY, "home")
     home = np.array(m.key_qpos[key] if key >= 0 else m.qpos0, np.float64)
     data = mujoco.MjData(m)
@@ -150,6 +165,7 @@ def _from_mj_model(m: mujoco.MjModel, xml_hash: str, source: str) -> Body:
         home_qpos=home,
         leg_length=leg_length,
         total_mass=float(np.sum(m.body_mass)),
+        xml=xml,
     )
 
 
@@ -171,7 +187,7 @@ def load(path: str | Path | None = None, *, xml: str | None = None) -> Body:
             m = mujoco.MjModel.from_xml_string(text)
     except ValueError as e:
         raise BodyError(f"cannot compile model {source!r}: {str(e).splitlines()[0]}") from None
-    return _from_mj_model(m, hashlib.sha256(text.encode()).hexdigest(), source)
+    return _from_mj_model(m, hashlib.sha256(text.encode()).hexdigest(), source, text)
 
 
 @functools.lru_cache(maxsize=1)
@@ -313,13 +329,14 @@ def variants(
     return BodyBatch(base=base, leaves=leaves, values=values, home_qpos=home, size=len(sets))
 
 
-def variant_model(base: Body, values: Mapping[str, float]) -> mujoco.MjModel:
-    """A copy of ``base``'s MuJoCo model with the body parameters ``values`` applied.
+def variant_model(base: Body, values: Mapping[str, float], model: mujoco.MjModel | None = None) -> mujoco.MjModel:
+    """A copy of ``base``'s MuJoCo model (or of ``model``, built from it with the same ids) with ``values`` applied.
 
     Derived quantities (subtree masses, inverse weights, ...) are recomputed by
-    ``mj_setConst``, so the copy is what MuJoCo would compile for that body.
+    ``mj_setConst``, so the copy is what MuJoCo would compile for that body. ``model`` is
+    for the MuJoCo C engine's model, the same body with sensors added.
     """
-    m = _copy_model(base.mj_model)
+    m = _copy_model(base.mj_model if model is None else model)
     for name, value in values.items():
         value = float(value)
         _validate_body_value(name, value)

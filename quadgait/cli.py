@@ -16,6 +16,10 @@ from quadgait._version import __version__
 from quadgait.errors import QuadgaitError
 
 LEG_NAMES = ("LF", "LH", "RF", "RH")
+# quadgait.sim.ENGINES' keys, spelled here so that --help answers without importing JAX (a test keeps them equal).
+ENGINE_CHOICES = ("mjx", "mujoco")
+ENGINE_HELP = ("Physics engine: mjx (MuJoCo MJX, JAX float32, fused and vmapped; fastest on a GPU) or mujoco "
+               "(MuJoCo C float64 in parallel threads; faster on a CPU).")
 
 
 def _fail(message: str) -> None:
@@ -73,10 +77,11 @@ def _config(duration: float, window: float | None, **settings: Any):
               help="Speed command in m/s: the seven speed parameters from the speed schedule.")
 @click.option("--schedule", "schedule_file", metavar="FILE.toml", default=None,
               help="Speed schedule for --speed [assets/speed_schedule.toml].")
+@click.option("--engine", type=click.Choice(ENGINE_CHOICES), default="mjx", show_default=True, help=ENGINE_HELP)
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
 @click.option("--plot", "plot_file", metavar="FILE.png", default=None, help="Write the gait diagram.")
 def run(assignments, params_file, duration, window, seed, start, dt, load_signal, model_file, speed_command,
-        schedule_file, as_json, plot_file) -> None:
+        schedule_file, engine, as_json, plot_file) -> None:
     """Simulate one parameter set (Table 1 by default) and report its gait."""
     from quadgait import body as body_mod
     from quadgait.cache import enable_compilation_cache
@@ -89,7 +94,7 @@ def run(assignments, params_file, duration, window, seed, start, dt, load_signal
         overrides = {**_schedule_params(speed_command, schedule_file, overrides), **overrides}
     params = from_mapping(overrides, TABLE1)
     base = body_mod.load(model_file) if model_file else body_mod.default_body()
-    config = _config(duration, window, start=start, dt=dt, load_signal=load_signal).validate(base)
+    config = _config(duration, window, start=start, dt=dt, load_signal=load_signal, engine=engine).validate(base)
     if seed < 0 or seed >= 2**32:
         raise QuadgaitError(f"--seed must be in [0, 2**32), got {seed}")
     if plot_file is not None:
@@ -135,6 +140,7 @@ def run(assignments, params_file, duration, window, seed, start, dt, load_signal
 @click.option("--start", type=click.Choice(["random", "trot"]), help="CPG start state [random].")
 @click.option("--load-signal", type=click.Choice(["foot_normal", "knee_axial"]), help="Load fed back to the flexor [foot_normal].")
 @click.option("--dt", type=float, help="Time step in s [the model's, 0.001].")
+@click.option("--engine", type=click.Choice(ENGINE_CHOICES), help=ENGINE_HELP + " [mjx]")
 @click.option("--model", "model_file", metavar="FILE.xml", help="MJCF model [bundled].")
 @click.option("--schedule", metavar="FILE.toml", help="Speed schedule for a speed axis [assets/speed_schedule.toml].")
 @click.option("--overwrite", is_flag=True, help="Replace a different sweep in --out.")
@@ -304,11 +310,12 @@ def demo(out_dir, quiet) -> None:
 @click.option("--load-signal", type=click.Choice(["foot_normal", "knee_axial"]), default="foot_normal",
               show_default=True)
 @click.option("--model", "model_file", metavar="FILE.xml", default=None)
+@click.option("--engine", type=click.Choice(ENGINE_CHOICES), default="mjx", show_default=True, help=ENGINE_HELP)
 @click.option("--out", "out_dir", required=True, metavar="DIR", help="Output directory.")
 @click.option("--overwrite", is_flag=True, help="Replace a different search in --out.")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
 def search(vary_texts, objective, target, generations, population, seeds, aggregate, seed, sigma, assignments,
-           params_file, duration, window, start, load_signal, model_file, out_dir, overwrite, quiet) -> None:
+           params_file, duration, window, start, load_signal, model_file, engine, out_dir, overwrite, quiet) -> None:
     """CMA-ES search over parameters; the best set is written to OUT/best.toml."""
     from tqdm import tqdm
 
@@ -325,7 +332,7 @@ def search(vary_texts, objective, target, generations, population, seeds, aggreg
         vary=tuple(se.parse_vary(t) for t in vary_texts), objective=objective, target=target,
         aggregate=aggregate, generations=generations, population=population, seeds=seeds, seed=seed,
         sigma=sigma, overrides=tuple(sorted(model_over.items())), body_overrides=tuple(sorted(body_over.items())),
-        duration=duration, window=window, start=start, load_signal=load_signal, model=model_file,
+        duration=duration, window=window, start=start, load_signal=load_signal, model=model_file, engine=engine,
     ).validate()
     enable_compilation_cache()
     bar = tqdm(total=generations, unit="gen", disable=quiet, file=sys.stderr, desc="search", dynamic_ncols=True)
@@ -352,11 +359,13 @@ def search(vary_texts, objective, target, generations, population, seeds, aggreg
 @cli.command()
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
 @click.option("--quick", is_flag=True, help="Tiny batches and rollouts (a smoke run of the benchmark itself).")
-def bench(as_json, quick) -> None:
-    """Throughput of the fused rollout against MJX physics, a Python loop and mujoco.rollout (ratios, compile times, memory)."""
+@click.option("--engine", "engines", type=click.Choice(ENGINE_CHOICES), multiple=True,
+              help="Closed-loop engine(s) to time [both]. Repeatable.")
+def bench(as_json, quick, engines) -> None:
+    """Throughput of both engines' closed loops against MJX physics, a Python loop and mujoco.rollout (ratios, compile times, memory)."""
     from quadgait.bench import format_report, run_benchmark
 
-    result = run_benchmark(quick=quick)
+    result = run_benchmark(quick=quick, engines=tuple(engines) or ENGINE_CHOICES)
     click.echo(json.dumps(result) if as_json else format_report(result))
 
 
@@ -490,7 +499,7 @@ def _human(row: dict[str, Any], overrides: dict[str, float], config) -> str:
     elif row["fell"]:
         fell = f"yes, at {row['fell_time']:.3f} s"
     lines = [
-        f"quadgait {__version__}: {setting}; seed {row['seed']}, start {config.start}; "
+        f"quadgait {__version__}: {setting}; seed {row['seed']}, start {config.start}, engine {config.engine}; "
         f"{config.duration:g} s simulated, last {config.record_window:g} s analysed",
         f"gait      {row['gait']}",
         f"speed     {_fmt(row['speed_mps'])} m/s   Froude {_fmt(row.get('froude'))}   "

@@ -69,8 +69,8 @@ Method (see DESIGN.md, "Gaits: how they are named")
 
 Trunk metrics (NaN when no trunk is given)
 ------------------------------------------
-- ``speed``: x displacement of the trunk over the whole recording / its duration (m/s,
-  forward = +x world); ``froude`` = speed**2 / (GRAVITY * leg_length).
+- ``speed``: distance along the trunk's heading over the whole recording / its duration
+  (m/s; :func:`heading_distance`; world +x displacement when no orientation is given); ``froude`` = speed**2 / (GRAVITY * leg_length).
 - ``pitch`` = elevation of the body x axis above the horizontal (asin of its world z
   component): positive = nose up. ``roll`` = elevation of the body y (left) axis:
   positive = left side up. Both are yaw independent; ``*_mean`` average them over the
@@ -461,6 +461,25 @@ def _plain(v):
 
 
 # --- analysis ---------------------------------------------------------------------
+def heading_distance(trunk_pos, trunk_quat):
+    """Distance run along the trunk's heading from the first sample to the last (m), [B] (or scalar for [T, 3]).
+
+    Each interval's horizontal displacement is projected onto the trunk's heading (its x
+    axis in the floor plane, averaged over the interval's two samples), so a run that
+    drifts in yaw is not read as slow, and sideways sway does not count as progress.
+    """
+    pos = np.asarray(trunk_pos, np.float64)
+    q = np.asarray(trunk_quat, np.float64)
+    w, x, y, z = (q[..., i] for i in range(4))
+    hx, hy = 1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y + w * z)  # world x, y of the trunk's x axis
+    mx, my = hx[..., 1:] + hx[..., :-1], hy[..., 1:] + hy[..., :-1]
+    norm = np.hypot(mx, my)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ux, uy = np.where(norm > 0, mx / norm, 1.0), np.where(norm > 0, my / norm, 0.0)
+    d = np.diff(pos, axis=-2)
+    return np.sum(d[..., 0] * ux + d[..., 1] * uy, axis=-1)
+
+
 def _pitch_roll(quat):
     """Pitch (body x axis elevation, nose up > 0), roll (body y elevation, left up > 0)."""
     w, x, y, z = (quat[..., i].astype(np.float64) for i in range(4))
@@ -538,8 +557,11 @@ def _analyze_block(c, dt, trunk_pos, trunk_quat, loads, debounce_s, min_stance_s
     speed, pitch_mean, roll_mean = nan.copy(), nan.copy(), nan.copy()
     tilt_dpitch = np.full((B, 2), np.nan)
     if trunk_pos is not None and T > 1:
-        x = np.asarray(trunk_pos)[..., 0]
-        speed = (x[:, -1].astype(float) - x[:, 0]) / ((T - 1) * dt)
+        if trunk_quat is not None:  # along the heading (heading_distance)
+            speed = heading_distance(trunk_pos, trunk_quat) / ((T - 1) * dt)
+        else:
+            x = np.asarray(trunk_pos)[..., 0]
+            speed = (x[:, -1].astype(float) - x[:, 0]) / ((T - 1) * dt)
     if trunk_quat is not None and T > 0:
         pitch, roll = _pitch_roll(np.asarray(trunk_quat))
         pitch_mean, roll_mean = pitch.mean(-1), roll.mean(-1)

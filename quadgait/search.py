@@ -231,6 +231,7 @@ class SearchSpec:
     window: float = 4.0
     start: str = "random"
     load_signal: str = "foot_normal"
+    engine: str = "mjx"  # physics engine (quadgait.sim.ENGINES)
     model: str | None = None
     start_values: tuple[tuple[str, float], ...] = ()  # start point (column, value); default: the base values
 
@@ -267,6 +268,7 @@ class SearchSpec:
             window=self.window,
             start=self.start,
             load_signal=self.load_signal,
+            engine=self.engine,
             chunk=self.population * self.seeds,
             model=self.model,
         )

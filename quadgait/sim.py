@@ -1,4 +1,10 @@
-"""The fused, batched rollout: CPG + PD + feedback + ``mjx.step``, scanned over time, vmapped over sets.
+"""The batched rollout: CPG + PD + feedback + physics, over time, for B sets at once.
+
+Two engines run the same controller (:mod:`quadgait.controller`), chosen by
+``SimConfig.engine``: ``"mjx"`` (the default, below) fuses it with ``mjx.step`` in one
+jitted, vmapped function (float32); ``"mujoco"`` steps MuJoCo C physics (float64) for all
+sets in parallel threads with the controller in NumPy between steps
+(:mod:`quadgait.mujoco_engine`). Both return the same :class:`Rollout`.
 
 One control update per physics step (Euler, dt = 1 ms by default): read the hip angles,
 linear-joint lengths and leg loads from the MJX state, advance the CPG (Eqs. 1-7) with
@@ -34,7 +40,8 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 
-from quadgait import cache, control, cpg, devices
+from quadgait import cache, cpg, devices
+from quadgait.controller import Sensors, make_controller
 from quadgait.body import Body, BodyBatch, default_body, mjx
 from quadgait.errors import ConfigError, ParameterError
 from quadgait.params import TABLE1, Params, batch_size, broadcast, take
@@ -49,6 +56,9 @@ __all__ = [
     "make_rollout",
     "simulate",
     "foot_loads",
+    "ENGINES",
+    "check_pd_stability",
+    "joint_inverse_inertia",
 ]
 
 # A foot counts as in contact when its normal force exceeds this: well below the
@@ -67,6 +77,10 @@ LOAD_SIGNALS = {
     "knee_axial": "compressive axial force of each linear joint's actuator, max(F_i, 0) (N)",
 }
 CPG_STARTS = ("random", "trot")
+ENGINES = {
+    "mjx": "MuJoCo MJX (JAX, float32): CPG, PD and physics fused in one jitted, vmapped function",
+    "mujoco": "MuJoCo C (float64): all sets stepped in parallel threads, the controller in NumPy between steps",
+}
 # The mjx.Data fields one step integrates from (all others are recomputed from these).
 _INTEGRATED = ("qpos", "qvel", "act", "qacc_warmstart", "time", "ctrl")
 
@@ -95,6 +109,10 @@ class SimConfig:
     fall_height: float = 0.08  # trunk centre below this (m): fell (stance height 0.23 m)
     fall_tilt: float = math.radians(60.0)  # trunk tilted past this (rad): fell
     record_qpos: bool = False  # also record the full qpos (for rendering); off in sweeps
+    engine: str = "mjx"  # physics engine, see ENGINES
+    cpg_integrator: str = "euler"  # how the CPG advances over a step, see quadgait.cpg.INTEGRATORS
+    cpg_substeps: int = 1  # CPG steps per physics step (feedback held over the physics step)
+    warmstart: bool = True  # mujoco engine: carry each set's solver warmstart from step to step
 
     def timestep(self, body: Body) -> float:
         return float(self.dt) if self.dt is not None else body.timestep
@@ -147,6 +165,17 @@ class SimConfig:
             raise ConfigError(f"solver_tolerance must be a finite number >= 0, got {v!r}")
         if self.steps(body)[2] < 1:
             raise ConfigError("record_window holds no sample: make it longer than record_interval")
+        if self.engine not in ENGINES:
+            raise ConfigError(f"engine must be one of {', '.join(ENGINES)}, got {self.engine!r}")
+        if self.cpg_integrator not in cpg.INTEGRATORS:
+            raise ConfigError(
+                f"cpg_integrator must be one of {', '.join(cpg.INTEGRATORS)}, got {self.cpg_integrator!r}"
+            )
+        v = self.cpg_substeps
+        if not (isinstance(v, int) and not isinstance(v, bool) and 1 <= v <= 64):
+            raise ConfigError(f"cpg_substeps must be an integer in [1, 64], got {v!r}")
+        if not isinstance(self.warmstart, bool):
+            raise ConfigError(f"warmstart must be True or False, got {self.warmstart!r}")
         return self
 
 
@@ -168,9 +197,9 @@ cache.register_export_type(Recording)  # rollout results: saved programs (quadga
 class _State(NamedTuple):
     data: Any  # mjx.Data
     cpg: cpg.CPGState
-    time: jax.Array
-    fell_time: jax.Array  # inf until the set falls
-    diverged_time: jax.Array  # inf until the set's state goes non-finite
+    step: jax.Array  # int32 steps taken: time = step x dt, exact (no float32 sum)
+    fell_time: jax.Array  # int32 step at which the set fell, -1 until it does
+    diverged_time: jax.Array  # int32 step at which the state went non-finite, -1 until it does
     work: jax.Array  # actuator work over the recording window, J (sum |tau dtheta| + |F dl|) dt
     feet: jax.Array  # [4] foot normal forces read after the last step (N)
     load: jax.Array  # [4] load signal read after the last step: the next step's feed2 input
@@ -181,9 +210,9 @@ class Rollout:
     """The result of :func:`simulate` for B sets, as NumPy arrays.
 
     ``recording`` fields have shape [B, S, ...] with samples ``record_dt`` apart, the
-    first at ``record_start`` seconds. ``work`` is the actuators' absolute work over the
-    window (positive and negative work both cost, as in muscle), for the cost of
-    transport. ``fell_time`` / ``diverged_time`` are NaN where
+    first at ``record_start`` seconds. ``work`` is the actuators' absolute work from the
+    first sample to the last (positive and negative work both cost, as in muscle), the
+    interval of :meth:`distance`, for the cost of transport. ``fell_time`` / ``diverged_time`` are NaN where
     the event did not happen.
     """
 
@@ -207,16 +236,32 @@ class Rollout:
     def size(self) -> int:
         return int(self.seeds.shape[0])
 
+    def distance(self) -> np.ndarray:
+        """Distance run along the trunk's heading from the first sample to the last (m), [B].
+
+        :func:`quadgait.gait.heading_distance`: yaw drift does not read as slowness.
+        """
+        from quadgait.gait import heading_distance
+
+        return heading_distance(self.recording.trunk_pos, self.recording.trunk_quat)
+
     def cost_of_transport(self) -> np.ndarray:
-        """Actuator work / (m g distance) over the window, [B]; NaN where the trunk did not advance."""
-        x = self.recording.trunk_pos[..., 0]
-        distance = x[:, -1] - x[:, 0]
+        """Actuator work / (m g distance) over the window (both from the first sample to the last), [B].
+
+        NaN where the trunk did not advance.
+        """
+        distance = self.distance()
         with np.errstate(divide="ignore", invalid="ignore"):
             return np.where(distance > 1e-3, self.work / (self.mass * 9.81 * distance), np.nan)
 
     def speed(self) -> np.ndarray:
-        """Mean forward (world +x) speed over the recording window, m/s, [B]."""
-        x = self.recording.trunk_pos[..., 0]
+        """Mean forward speed along the trunk's heading over the recording window, m/s, [B]."""
+        span = (self.recording.trunk_pos.shape[1] - 1) * self.record_dt
+        return self.distance() / span if span > 0 else np.zeros(self.size)
+
+    def speed_x(self) -> np.ndarray:
+        """Mean world +x speed over the recording window, m/s, [B] (less than :meth:`speed` when the heading drifts)."""
+        x = self.recording.trunk_pos[..., 0].astype(np.float64)
         span = (x.shape[1] - 1) * self.record_dt
         return (x[:, -1] - x[:, 0]) / span if span > 0 else np.zeros(self.size)
 
@@ -275,8 +320,11 @@ def _placer(first: np.ndarray, second: np.ndarray, size: int):
 
 
 def _make_step(body: Body, config: SimConfig, model: Any, params: Params):
-    """The fused step of one env: feedback -> CPG (Eqs. 1-7) -> swing rule -> PD (Eqs. 8-9) -> mjx.step."""
+    """The fused step of one env: the controller (feedback, Eqs. 1-10; :mod:`quadgait.controller`) -> mjx.step."""
     dt = config.timestep(body)
+    controller = make_controller(
+        params, start=config.start, integrator=config.cpg_integrator, substeps=config.cpg_substeps
+    )
     # Static joint and actuator addresses: slices, not gathers/scatters, in the traced step.
     hip_q, knee_q = _picker(body.hip_qpos), _picker(body.knee_qpos)
     hip_v, knee_v = _picker(body.hip_dof), _picker(body.knee_dof)
@@ -300,17 +348,13 @@ def _make_step(body: Body, config: SimConfig, model: Any, params: Params):
 
     def step(state: _State, in_window: jax.Array) -> _State:
         d = state.data
-        theta, dtheta = hip_q(d.qpos), hip_v(d.qvel)
-        length, dlength = knee_q(d.qpos), knee_v(d.qvel)
-        feed_e, feed1_f = control.hip_feedback(params, theta)  # Eq. (10)
-        feed_f = feed1_f + control.load_feedback(params, state.load)  # feed2 (DESIGN.md reading 5)
-        c = cpg.euler_step(state.cpg, params, feed_e, feed_f, dt)  # Eqs. (1)-(7)
-        swing = cpg.in_swing(c)  # DESIGN.md reading 3
-        tau = control.hip_torque(params, swing, theta, dtheta)  # Eq. (8)
-        force = control.knee_force(params, swing, length, dlength)  # Eq. (9)
+        dtheta, dlength = hip_v(d.qvel), knee_v(d.qvel)
+        sensors = Sensors(hip_q(d.qpos), dtheta, knee_q(d.qpos), dlength, state.load)
+        c, command = controller.apply(state.cpg, sensors, dt)  # Eqs. (1)-(10), feed2
+        tau, force = command.hip_torque, command.knee_force
         ctrl = controls(tau, force).astype(d.ctrl.dtype)
         d_next = mjx.step(model, d.replace(ctrl=ctrl))
-        t = state.time + dt
+        n = state.step + 1
         feet, load, trunk_on_floor = sense(d_next)  # read once: this step's fall check, the next step's feedback
 
         finite = (
@@ -332,11 +376,11 @@ def _make_step(body: Body, config: SimConfig, model: Any, params: Params):
         quat = d_kept.qpos[3:7]
         up_z = 1.0 - 2.0 * (quat[1] ** 2 + quat[2] ** 2)  # world z of the trunk's z axis
         fallen = (d_kept.qpos[2] < config.fall_height) | (up_z < cos_tilt) | trunk_on_floor
-        fell_time = jnp.where(fallen & jnp.isinf(state.fell_time), t, state.fell_time)
-        diverged_time = jnp.where(~finite & jnp.isinf(state.diverged_time), t, state.diverged_time)
+        fell_time = jnp.where(fallen & (state.fell_time < 0), n, state.fell_time)  # step index, -1: not yet
+        diverged_time = jnp.where(~finite & (state.diverged_time < 0), n, state.diverged_time)
         power = jnp.sum(jnp.abs(tau * dtheta)) + jnp.sum(jnp.abs(force * dlength))  # W, both directions
         work = state.work + jnp.where(in_window & finite, power * dt, 0.0)
-        return _State(d_kept, c_kept, t, fell_time, diverged_time, work, feet, load)
+        return _State(d_kept, c_kept, n, fell_time, diverged_time, work, feet, load)
 
     def record(state: _State) -> Recording:
         d = state.data
@@ -354,7 +398,9 @@ def _make_step(body: Body, config: SimConfig, model: Any, params: Params):
 
 
 def make_rollout(body: Body, config: SimConfig, variant_keys: tuple[int, ...] = ()):
-    """A jitted ``rollout(params, seeds, variant_leaves, home_qpos) -> (Recording, fell_time, diverged_time, work, mass)``.
+    """A jitted ``rollout(params, seeds, variant_leaves, home_qpos) -> (Recording, fell_step, diverged_step, work, mass)``.
+
+    ``fell_step`` / ``diverged_step`` are int32 step counts (-1: did not happen).
 
     The whole batch on one device; :func:`simulate` splits it over the CPU cores
     (:mod:`quadgait.devices`).
@@ -387,9 +433,9 @@ def _batched_rollout(body: Body, config: SimConfig, variant_keys: tuple[int, ...
         state = _State(
             d0,
             cpg.initial_state(jax.random.key(seed), config.start),
-            jnp.float32(0.0),
-            jnp.float32(jnp.inf),
-            jnp.float32(jnp.inf),
+            jnp.int32(0),
+            jnp.int32(-1),
+            jnp.int32(-1),
             jnp.float32(0.0),
             jnp.zeros(4, jnp.float32),
             jnp.zeros(4, jnp.float32),
@@ -407,7 +453,8 @@ def _batched_rollout(body: Body, config: SimConfig, variant_keys: tuple[int, ...
         def block(carry, i):
             s, buf = carry
             j = i - (blocks - samples)  # the sample index; < 0 before the window
-            s = jax.lax.fori_loop(0, every, lambda _, x: step(x, j >= 0), s)
+            # Work from the first sample on (j >= 1): the interval of the distance it is divided by.
+            s = jax.lax.fori_loop(0, every, lambda _, x: step(x, j >= 1), s)
             slot = jnp.maximum(j, 0)
             buf = jax.tree_util.tree_map(lambda bb, r: jax.lax.dynamic_update_index_in_dim(bb, r, slot, 0), buf, record(s))
             return (s, buf), None
@@ -454,6 +501,72 @@ class _Runner:
         return self._ready[shape]
 
 
+def joint_inverse_inertia(model: mujoco.MjModel, body: Body, qpos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(hip, knee) diagonal of the inverse joint-space inertia M^-1 at ``qpos``, [4] each (1/(kg m^2), 1/kg).
+
+    1 / (M^-1)_ii is the inertia a joint's own torque meets with the rest of the body free
+    (armature included): the mass m of the explicit PD limit in :func:`check_pd_stability`.
+    """
+    d = mujoco.MjData(model)
+    d.qpos[:] = qpos
+    mujoco.mj_forward(model, d)
+    inv = np.zeros(model.nv)
+    for i in np.concatenate([body.hip_dof, body.knee_dof]):
+        e = np.zeros((1, model.nv))
+        e[0, i] = 1.0
+        x = np.zeros((1, model.nv))
+        mujoco.mj_solveM(model, d, x, e)
+        inv[i] = x[0, i]
+    return inv[body.hip_dof], inv[body.knee_dof]
+
+
+@functools.lru_cache(maxsize=64)
+def _inverse_inertia(body: Body, values: tuple[tuple[str, float], ...]) -> tuple[float, float]:
+    from quadgait.body import variant_model
+
+    model = variant_model(body, dict(values)) if values else body.mj_model
+    key = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_KEY, "home")
+    qpos = model.key_qpos[key] if key >= 0 else model.qpos0
+    hip, knee = joint_inverse_inertia(model, body, qpos)
+    return float(np.max(hip)), float(np.max(knee))
+
+
+def check_pd_stability(params: Params, body: Body, config: SimConfig, body_values: dict | None = None) -> None:
+    """Refuse PD gains past the explicit-Euler stability limit of the time step (one line, naming the gain).
+
+    The PD law (Eqs. 8-9) is evaluated at the start of a step and the physics integrates
+    semi-implicit Euler, so a joint of inertia m under gains Kp, Kv at step h is stable
+    only while a = h Kv / m < 2 and h^2 Kp / m + 2 a < 4 (the eigenvalues of one step of
+    m x'' = -Kp x - Kv x'). m is 1 / (M^-1)_ii at the start posture
+    (:func:`joint_inverse_inertia`), per body variant. Past the limit a set diverges within
+    a few steps; this check names the gain instead.
+    """
+    h = config.timestep(body)
+    if body_values:
+        names = sorted(body_values)
+        rows = {tuple((n, float(body_values[n][i])) for n in names) for i in range(len(body_values[names[0]]))}
+    else:
+        rows = {()}
+    for values in sorted(rows):
+        inv_hip, inv_knee = _inverse_inertia(body, values)
+        for joint, inv, unit in (("hip", inv_hip, "kg m^2"), ("knee", inv_knee, "kg")):
+            for phase, label in (("swing", "sw"), ("stance", "st")):
+                kv = np.asarray(getattr(params, f"{joint}_kd_{phase}"), np.float64)
+                kp = np.asarray(getattr(params, f"{joint}_kp_{phase}"), np.float64)
+                a = h * kv * inv
+                b = h * h * kp * inv
+                worst = int(np.argmax(np.maximum(a / 2, (b + 2 * a) / 4)))
+                aw, bw = np.ravel(a)[worst] if np.ndim(a) else a, np.ravel(b)[worst] if np.ndim(b) else b
+                if aw >= 2 or bw + 2 * aw >= 4:
+                    kv_w = float(np.ravel(kv)[worst] if np.ndim(kv) else kv)
+                    kp_w = float(np.ravel(kp)[worst] if np.ndim(kp) else kp)
+                    raise ParameterError(
+                        f"Kv_{joint}_{label}={kv_w:g}, Kp_{joint}_{label}={kp_w:g} are past the explicit PD limit "
+                        f"at dt={h:g} s: h*Kv/m={aw:.3g} (must be < 2) and h^2*Kp/m + 2*h*Kv/m={bw + 2 * aw:.3g} "
+                        f"(must be < 4), m={1 / inv:.3g} {unit}; lower the gains or dt"
+                    )
+
+
 @functools.lru_cache(maxsize=16)
 def _compiled(body: Body, config: SimConfig, variant_keys: tuple[int, ...]) -> _Runner:
     return _Runner(body, config, variant_keys)
@@ -467,13 +580,14 @@ def simulate(
     config: SimConfig = SimConfig(),
     validate: bool = True,
 ) -> Rollout:
-    """Run B parameter sets (fields scalar or [B]) in one jitted, vmapped call.
+    """Run B parameter sets (fields scalar or [B]) in one batched call of ``config.engine``.
 
     ``seeds`` (int or [B]; default 0 for every set) draws each set's random CPG start,
     so a set's numbers do not depend on its place in the batch. ``body`` is a
     :class:`~quadgait.body.Body` (all sets) or a :class:`~quadgait.body.BodyBatch` of
     size B or 1. ``validate=False`` skips the parameter check (for fault-isolation
-    tests: a NaN set is then flagged ``diverged``).
+    tests: a NaN set is then flagged ``diverged``) and the PD stability check
+    (:func:`check_pd_stability`).
     """
     body = body if body is not None else default_body()
     variants = body if isinstance(body, BodyBatch) else None
@@ -509,23 +623,31 @@ def simulate(
         keys, leaves, body_values = (), {}, {}
         home = np.broadcast_to(base.home_qpos, (size, base.home_qpos.shape[0]))
 
-    runner = _compiled(base, config, keys)
+    if validate:
+        check_pd_stability(p, base, config, body_values)
     start = time.perf_counter()
-    args = (p, seed_arr, leaves, np.asarray(home, np.float32))
-    _, part, _ = devices.layout(size)
-    single, parallel = runner.calls(jax.tree_util.tree_map(lambda x: x[:part], args))
-    rec, fell_t, div_t, work, mass = devices.map_batch(single, parallel, args, size)
+    if config.engine == "mujoco":
+        from quadgait import mujoco_engine
+
+        rec, fell_step, div_step, work, mass = mujoco_engine.run(base, config, p, seed_arr, body_values, home)
+    else:
+        runner = _compiled(base, config, keys)
+        args = (p, seed_arr, leaves, np.asarray(home, np.float32))
+        _, part, _ = devices.layout(size)
+        single, parallel = runner.calls(jax.tree_util.tree_map(lambda x: x[:part], args))
+        rec, fell_step, div_step, work, mass = devices.map_batch(single, parallel, args, size)
     wall = time.perf_counter() - start
     pre, every, samples = config.steps(base)
     dt = config.timestep(base)
+    fell_step, div_step = np.asarray(fell_step, np.int64), np.asarray(div_step, np.int64)
     return Rollout(
         params=p,
         seeds=seed_arr,
         recording=rec,
-        fell=np.isfinite(fell_t),
-        fell_time=np.where(np.isfinite(fell_t), fell_t, np.nan),
-        diverged=np.isfinite(div_t),
-        diverged_time=np.where(np.isfinite(div_t), div_t, np.nan),
+        fell=fell_step >= 0,
+        fell_time=np.where(fell_step >= 0, fell_step * dt, np.nan),
+        diverged=div_step >= 0,
+        diverged_time=np.where(div_step >= 0, div_step * dt, np.nan),
         work=np.asarray(work, np.float64),
         mass=np.asarray(mass, np.float64),
         record_dt=every * dt,

@@ -193,6 +193,7 @@ class SweepSpec:
     start: str = "random"
     load_signal: str = "foot_normal"
     dt: float | None = None
+    engine: str = "mjx"  # physics engine (quadgait.sim.ENGINES)
     chunk: int | None = None  # sets per batch; None: chosen from the number of sets
     model: str | None = None  # MJCF path; None: the bundled body
     schedule: str | None = None  # speed schedule TOML for a speed axis; None: the bundled one
@@ -205,6 +206,7 @@ class SweepSpec:
             start=self.start,
             load_signal=self.load_signal,
             dt=self.dt,
+            engine=self.engine,
         )
 
     def body(self) -> Body:
@@ -234,7 +236,8 @@ class SweepSpec:
     def digest(self, body: Body) -> str:
         """sha256 over the resolved settings, the model's hash, the package version and the device count."""
         payload = {"spec": self.resolved().to_json(), "model_sha256": body.xml_hash, "quadgait": __version__}
-        if devices.count() > 1:  # the per-device shape changes the numbers (quadgait.devices)
+        # The per-device shape changes MJX's numbers (quadgait.devices); MuJoCo C's do not depend on the split.
+        if devices.count() > 1 and self.engine == "mjx":
             payload["devices"] = devices.count()
             payload["device_batch_max"] = devices.DEVICE_BATCH_MAX
         if self.uses_schedule():
@@ -630,7 +633,7 @@ def _block(sets, chunk: int, k: int):
 # --- sweep files -----------------------------------------------------------------------
 
 _FILE_KEYS = {
-    "duration", "window", "interval", "start", "load_signal", "dt", "chunk", "samples",
+    "duration", "window", "interval", "start", "load_signal", "dt", "engine", "chunk", "samples",
     "sampling", "seed", "replicates", "model", "schedule",
 }
 

@@ -48,3 +48,12 @@ def batch4_with_nan():
 def single_table1():
     """Table 1, seed 0, alone (B = 1): the shape `quadgait run` uses."""
     return simulate(P.TABLE1, seeds=0, config=TINY)
+
+
+TINY_C = SimConfig(duration=3.0, record_window=1.5, record_interval=0.002, engine="mujoco")
+
+
+@pytest.fixture(scope="session")
+def batch4_c():
+    """The same four sets on the MuJoCo C engine."""
+    return simulate(P.batch(SETS), seeds=SEEDS, config=TINY_C)

@@ -9,17 +9,17 @@ import dataclasses
 import json
 import math
 
-import jax.numpy as jnp
 import mujoco
 import numpy as np
 import pytest
 
-from quadgait import bench, control, cpg
+from quadgait import bench, control, mujoco_engine
 from quadgait import params as P
 from quadgait.body import default_body
 
 RATE_KEYS = (
     "fused_steps_per_s",
+    "mujoco_closed_loop_steps_per_s",
     "mjx_physics_steps_per_s",
     "mjx_physics_replay_steps_per_s",
     "rollout_steps_per_s",
@@ -28,77 +28,29 @@ RATE_KEYS = (
 SCALAR_KEYS = ("python_loop_steps_per_s", "compile_s", "compile_cached_s", "bytes_per_set")
 
 
-def _random_params(rng: np.random.Generator) -> P.Params:
-    """Table 1 with every field scaled by a random factor in [0.5, 1.5] (signs kept)."""
-    fields = {name: float(v) * rng.uniform(0.5, 1.5) for name, v in P.to_dict(P.TABLE1).items()}
-    return P.Params(**fields).validate()
-
-
-def _random_state(rng: np.random.Generator) -> cpg.CPGState:
-    u = rng.uniform(-1.0, 1.5, (2, 4)).astype(np.float32)  # both signs: the ramp [u]^+ matters
-    v = rng.uniform(0.0, 1.0, (2, 4)).astype(np.float32)
-    return cpg.CPGState(u[0], u[1], v[0], v[1])
-
-
-def test_numpy_cpg_matches_jax_derivatives():
-    rng = np.random.default_rng(1)
-    for _ in range(10):
-        params = _random_params(rng)
-        state = _random_state(rng)
-        feed_e = rng.normal(0.0, 1.0, 4).astype(np.float32)
-        feed_f = rng.normal(0.0, 1.0, 4).astype(np.float32)
-        want = cpg.derivatives(state, params, jnp.asarray(feed_e), jnp.asarray(feed_f))
-        got = bench.numpy_derivatives(tuple(np.asarray(x, np.float64) for x in state), bench.numpy_params(params),
-                                      feed_e.astype(np.float64), feed_f.astype(np.float64))
-        for g, w in zip(got, want):
-            np.testing.assert_allclose(g, np.asarray(w), rtol=1e-4, atol=1e-3)
-        np.testing.assert_array_equal(bench.numpy_in_swing(state), np.asarray(cpg.in_swing(state)))
-
-
-def test_numpy_pd_and_feedback_match_jax():
-    rng = np.random.default_rng(2)
-    for _ in range(10):
-        params = _random_params(rng)
-        p = bench.numpy_params(params)
-        swing = rng.random(4) < 0.5
-        angle, dangle = rng.uniform(-1.5, 1.5, 4), rng.normal(0.0, 5.0, 4)
-        length, dlength = rng.uniform(0.0, 0.2, 4), rng.normal(0.0, 1.0, 4)
-        load = rng.uniform(0.0, 30.0, 4)
-        f32 = lambda x: jnp.asarray(x, jnp.float32)  # noqa: E731
-        np.testing.assert_allclose(
-            bench.numpy_hip_torque(p, swing, angle, dangle),
-            np.asarray(control.hip_torque(params, jnp.asarray(swing), f32(angle), f32(dangle))),
-            rtol=1e-4, atol=1e-3,
-        )
-        np.testing.assert_allclose(
-            bench.numpy_knee_force(p, swing, length, dlength),
-            np.asarray(control.knee_force(params, jnp.asarray(swing), f32(length), f32(dlength))),
-            rtol=1e-4, atol=1e-2,
-        )
-        for g, w in zip(bench.numpy_hip_feedback(p, angle), control.hip_feedback(params, f32(angle))):
-            np.testing.assert_allclose(g, np.asarray(w), rtol=1e-4, atol=1e-4)
-        np.testing.assert_allclose(
-            bench.numpy_load_feedback(p, load), np.asarray(control.load_feedback(params, f32(load))),
-            rtol=1e-4, atol=1e-4,
-        )
-
-
-def test_numpy_foot_loads_carry_the_weight_when_standing():
-    """Held upright by the stance PD (hips at 0), the four feet carry the body's weight."""
+def test_the_engine_s_touch_sensors_carry_the_weight_when_standing():
+    """Held upright by the stance PD (hips at 0), the four feet's touch sensors carry the body's weight,
+    and equal MuJoCo's own contact normal forces."""
     body = default_body()
-    m = body.mj_model
+    m = mujoco_engine.engine_model(body)
     d = mujoco.MjData(m)
     d.qpos[:] = body.home_qpos
-    p = {**bench.numpy_params(P.TABLE1), "hip_target_stance": 0.0}  # hold the legs vertical
+    p = P.TABLE1.replace(theta_d_st=0.0)  # hold the legs vertical
     stance = np.zeros(4, bool)
-    feet = {int(g): i for i, g in enumerate(body.foot_geoms)}
     for _ in range(800):
-        d.ctrl[body.hip_actuator] = bench.numpy_hip_torque(p, stance, d.qpos[body.hip_qpos], d.qvel[body.hip_dof])
-        d.ctrl[body.knee_actuator] = bench.numpy_knee_force(p, stance, d.qpos[body.knee_qpos], d.qvel[body.knee_dof])
+        d.ctrl[body.hip_actuator] = control.hip_torque(p, stance, d.qpos[body.hip_qpos], d.qvel[body.hip_dof])
+        d.ctrl[body.knee_actuator] = control.knee_force(p, stance, d.qpos[body.knee_qpos], d.qvel[body.knee_dof])
         mujoco.mj_step(m, d)
-    loads = bench.numpy_foot_loads(m, d, feet)
+    loads = d.sensordata[mujoco_engine._sensor_columns(body)[0]]
     assert np.all(loads > 0)
     assert math.isclose(loads.sum(), body.total_mass * 9.81, rel_tol=0.05)
+    normal = np.zeros(4)
+    f6 = np.zeros(6)
+    feet = {int(g): i for i, g in enumerate(body.foot_geoms)}
+    for i in range(d.ncon):
+        mujoco.mj_contactForce(m, d, i, f6)
+        normal[feet[int(d.contact[i].geom2)]] += f6[0]
+    np.testing.assert_allclose(loads, normal, rtol=1e-9)
 
 
 def test_numpy_controller_walks_in_mujoco_c():
@@ -136,8 +88,11 @@ def test_quick_benchmark_returns_every_figure(quick_result):
         assert math.isfinite(r[key]) and r[key] > 0, (key, r[key])
     assert r["record_bytes_per_set"] > 0
     ratios = r["ratios"]
-    for key in ("fused_over_rollout", "fused_over_rollout_replay", "fused_over_python_loop", "compile_cached_s"):
+    for key in ("best_engine_over_rollout_replay", "fused_over_rollout_replay", "mujoco_over_rollout_replay",
+                "fused_over_python_loop", "mujoco_over_python_loop", "compile_cached_s"):
         assert math.isfinite(ratios[key]) and ratios[key] > 0, key
+    assert ratios["best_engine"] in ("mjx", "mujoco")
+    assert sorted(r["mujoco_closed_loop_steps_per_s"]) == sorted(set(batches) | set(r["rollout_steps_per_s"]))
     for key in ("controller_overhead", "controller_overhead_vs_replay", "controller_overhead_vs_full_solver"):
         assert sorted(ratios[key]) == batches
         assert all(math.isfinite(v) for v in ratios[key].values())
@@ -153,5 +108,6 @@ def test_quick_benchmark_json_round_trip_and_report(quick_result):
     assert set(back) == set(quick_result)
     for result in (quick_result, back):
         report = bench.format_report(result)
-        assert "fused" in report and "python loop" in report and "compile" in report
+        assert "fused" in report and "mujoco C" in report and "python loop" in report and "compile" in report
+        assert "best engine / replay" in report
         assert "vs all iterations" in report

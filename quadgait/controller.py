@@ -1,0 +1,104 @@
+"""The controller of one body: feedback -> CPG -> swing rule -> PD, as a pair of pure functions.
+
+:func:`make_controller` returns a :class:`Controller` ``(init, apply)`` in the style of
+optax's ``GradientTransformation``: ``init(key) -> CPGState`` draws a start state,
+``apply(state, sensors, dt) -> (state, Command)`` is one control update:
+
+1. hip feedback feed1 = +/- k1 (theta - theta_0) (Eq. 10) and loading feedback
+   feed2_f = -k2 N (main-text Eq. 1; DESIGN.md reading 5), from ``sensors``;
+2. the CPG advanced over ``dt`` (Eqs. 1-7; :func:`quadgait.cpg.integrate`);
+3. swing while y_f > y_e (DESIGN.md reading 3);
+4. PD torques and forces with the phase's targets and gains (Eqs. 8-9).
+
+It is the one controller of quadgait: the fused MJX rollout calls it inside ``jax.vmap``
+(JAX, float32, one set), the MuJoCo C engine calls it on NumPy arrays (float64, all B sets
+at once: sensors and parameter fields [B, 4], see :func:`per_set`). The array
+library follows the parameters (:func:`quadgait.cpg.namespace`): NumPy parameters with JAX
+sensors are not mixed.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+from typing import Any, NamedTuple
+
+import jax
+import numpy as np
+
+from quadgait import control, cpg
+from quadgait.params import PARAMETER_INFO, Params
+
+__all__ = ["Sensors", "Command", "Controller", "make_controller", "per_set"]
+
+
+class Sensors(NamedTuple):
+    """What the controller reads from the body, each [..., 4] in leg order LF, LH, RF, RH."""
+
+    hip_angle: Any  # theta_i (rad), from the vertical, + with the foot ahead (DESIGN.md reading 4)
+    hip_velocity: Any  # dtheta_i/dt (rad/s)
+    knee_length: Any  # l_i (m), the linear joint's length (DESIGN.md reading 6)
+    knee_velocity: Any  # dl_i/dt (m/s)
+    load: Any  # leg load signal N_i (N): foot normal force by default (DESIGN.md reading 5)
+
+
+class Command(NamedTuple):
+    """What the controller sends to the actuators, each [..., 4]."""
+
+    hip_torque: Any  # tau_i (N m), Eq. (8)
+    knee_force: Any  # F_i (N), Eq. (9)
+    swing: Any  # bool: the CPG's phase that chose the targets and gains
+
+
+class Controller(NamedTuple):
+    """A pair of pure functions: ``init(key) -> CPGState``, ``apply(state, sensors, dt) -> (state, Command)``."""
+
+    init: Callable[[jax.Array], cpg.CPGState]
+    apply: Callable[[cpg.CPGState, Sensors, float], tuple[cpg.CPGState, Command]]
+
+
+def make_controller(
+    params: Params,
+    *,
+    start: str = "random",
+    integrator: str = "euler",
+    substeps: int = 1,
+) -> Controller:
+    """The controller for ``params`` (Table 1 fields: scalars, or [B, 4] arrays for a NumPy batch, :func:`per_set`).
+
+    ``start`` is the CPG start of ``init`` (:func:`quadgait.cpg.initial_state`);
+    ``integrator`` and ``substeps`` how ``apply`` advances the CPG over one control step
+    (:data:`quadgait.cpg.INTEGRATORS`; feedback held over the step).
+    """
+    if integrator not in cpg.INTEGRATORS:
+        raise ValueError(f"unknown CPG integrator {integrator!r}; use one of {', '.join(cpg.INTEGRATORS)}")
+
+    xp = cpg.namespace(params)  # NumPy for a NumPy batch, jax.numpy inside a trace
+
+    def init(key: jax.Array) -> cpg.CPGState:
+        return cpg.initial_state(key, start)
+
+    def apply(state: cpg.CPGState, sensors: Sensors, dt: float) -> tuple[cpg.CPGState, Command]:
+        theta, dtheta = sensors.hip_angle, sensors.hip_velocity
+        feed_e, feed1_f = control.hip_feedback(params, theta)  # Eq. (10)
+        feed_f = feed1_f + control.load_feedback(params, sensors.load)  # feed2 (DESIGN.md reading 5)
+        nxt = cpg.integrate(state, params, feed_e, feed_f, dt, method=integrator, substeps=substeps, xp=xp)  # Eqs. 1-7
+        swing = cpg.in_swing(nxt, xp)  # DESIGN.md reading 3
+        tau = control.hip_torque(params, swing, theta, dtheta, xp)  # Eq. (8)
+        force = control.knee_force(params, swing, sensors.knee_length, sensors.knee_velocity, xp)  # Eq. (9)
+        return nxt, Command(tau, force, swing)
+
+    return Controller(init, apply)
+
+
+def per_set(params: Params, dtype: Any = np.float64) -> Params:
+    """A batch's fields (each [B]) as contiguous [B, 4] NumPy arrays of ``dtype``, one column per leg.
+
+    Every parameter is equal for all legs (DESIGN.md reading 7), so the columns repeat it;
+    a [B, 4] operand keeps NumPy's loops contiguous, where a broadcast [B, 1] one makes
+    them run B inner loops of 4 (3-4x slower per operation at B = 1024, measured).
+    """
+    return dataclasses.replace(
+        params,
+        **{f: np.repeat(np.asarray(getattr(params, f), dtype).reshape(-1, 1), 4, axis=1) for f in PARAMETER_INFO},
+    )

@@ -1,0 +1,340 @@
+"""The MuJoCo C engine: float64 physics for all B sets in parallel threads, the one controller in NumPy.
+
+``SimConfig(engine="mujoco")``. Each physics step is one call of ``mujoco.rollout``'s
+thread pool for the whole batch, one step long (its C loop sets each set's state, steps it,
+and copies the new state and sensors out, with the GIL released); between calls the
+controller (:mod:`quadgait.controller`, the same functions the fused MJX step traces) runs on
+all sets at once in NumPy, float64.
+
+- Foot loads come from one touch sensor per foot (a sphere site 1.5 x the foot's radius
+  around it: the normal force of the foot's contacts, as the MJX engine's
+  :func:`quadgait.sim.foot_loads`), the knee axial load from ``actuatorfrc`` sensors; a
+  touch sensor over the trunk's geom adds trunk-floor contact to the fall test. The
+  sensors are added to a copy of the body (:func:`engine_model`); the MJX model stays
+  without them.
+- Solver warmstart: the thread pool's data is shared between sets, and the rollout state
+  excludes ``qacc_warmstart``. With ``SimConfig.warmstart`` (default) each set keeps its
+  own: Euler with eulerdamp off advances qvel += h qacc and saves qacc as the next
+  warmstart, so it is recovered as (qvel' - qvel) / h per set (to float64 rounding) and
+  passed back in. Without it every step's solver starts from zero. Either way a set's
+  numbers do not depend on its place in the batch or the threads.
+- MuJoCo's auto-reset on a bad acceleration is disabled, so a diverging set goes
+  non-finite, is frozen at its last finite state and flagged ``diverged``, like in MJX.
+- Body variants: one ``MjModel`` per set (``mujoco.rollout`` takes a list).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import functools
+import math
+from concurrent.futures import ThreadPoolExecutor
+from typing import Any
+
+import jax
+import mujoco
+import numpy as np
+from mujoco import rollout as mj_rollout
+
+from quadgait import cpg, devices
+from quadgait.body import Body, variant_model
+from quadgait.controller import Sensors, make_controller, per_set
+from quadgait.errors import BodyError
+from quadgait.params import Params
+
+__all__ = ["engine_model", "run", "FOOT_SITE_SCALE", "SENSORS"]
+
+FOOT_SITE_SCALE = 1.5  # touch site radius / foot radius: holds the contact point of any penetration < 1 radius
+SENSORS = ("touch LF, LH, RF, RH (N)", "touch trunk (N)", "actuatorfrc LF, LH, RF, RH knee (N)")
+_PREFIX = "quadgait_engine_"
+
+
+@functools.lru_cache(maxsize=8)
+def engine_model(body: Body) -> mujoco.MjModel:
+    """The body's MuJoCo model with the engine's sensors (:data:`SENSORS`) and auto-reset off.
+
+    Built from the body's MJCF text with ``MjSpec``; sites and sensors do not move any
+    body, joint, geom, actuator or pair id, which is checked.
+    """
+    if not body.xml:
+        raise BodyError("the MuJoCo C engine needs the body's MJCF text: load it with quadgait.body.load")
+    spec = mujoco.MjSpec.from_string(body.xml)
+    m0 = body.mj_model
+    for leg, g in zip(("LF", "LH", "RF", "RH"), body.foot_geoms):
+        geom = spec.geom(mujoco.mj_id2name(m0, mujoco.mjtObj.mjOBJ_GEOM, int(g)))
+        parent = spec.body(mujoco.mj_id2name(m0, mujoco.mjtObj.mjOBJ_BODY, int(m0.geom_bodyid[g])))
+        if m0.geom_type[g] != mujoco.mjtGeom.mjGEOM_SPHERE:
+            raise BodyError(f"the MuJoCo C engine reads foot loads from spheres; {leg}_foot is not one")
+        parent.add_site(name=f"{_PREFIX}{leg}_foot", type=mujoco.mjtGeom.mjGEOM_SPHERE,
+                        pos=geom.pos, size=[FOOT_SITE_SCALE * m0.geom_size[g][0], 0, 0])
+        spec.add_sensor(name=f"{_PREFIX}{leg}_load", type=mujoco.mjtSensor.mjSENS_TOUCH,
+                        objtype=mujoco.mjtObj.mjOBJ_SITE, objname=f"{_PREFIX}{leg}_foot")
+    tg = body.trunk_geom
+    trunk = spec.geom(mujoco.mj_id2name(m0, mujoco.mjtObj.mjOBJ_GEOM, tg))
+    spec.body(mujoco.mj_id2name(m0, mujoco.mjtObj.mjOBJ_BODY, body.trunk_body)).add_site(
+        name=f"{_PREFIX}trunk", type=mujoco.mjtGeom(int(m0.geom_type[tg])), pos=trunk.pos, quat=trunk.quat,
+        size=1.05 * np.asarray(m0.geom_size[tg]))
+    spec.add_sensor(name=f"{_PREFIX}trunk_load", type=mujoco.mjtSensor.mjSENS_TOUCH,
+                    objtype=mujoco.mjtObj.mjOBJ_SITE, objname=f"{_PREFIX}trunk")
+    for leg, a in zip(("LF", "LH", "RF", "RH"), body.knee_actuator):
+        spec.add_sensor(name=f"{_PREFIX}{leg}_knee_force", type=mujoco.mjtSensor.mjSENS_ACTUATORFRC,
+                        objtype=mujoco.mjtObj.mjOBJ_ACTUATOR,
+                        objname=mujoco.mj_id2name(m0, mujoco.mjtObj.mjOBJ_ACTUATOR, int(a)))
+    m = spec.compile()
+    for field in ("nq", "nv", "nu", "nbody", "ngeom", "njnt", "npair"):
+        if getattr(m, field) != getattr(m0, field):
+            raise BodyError(f"the engine's sensor model changed {field}: {getattr(m0, field)} -> {getattr(m, field)}")
+    if m.nsensordata != m0.nsensordata + 9:
+        raise BodyError("the engine's sensors did not compile as expected")
+    m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_AUTORESET
+    return m
+
+
+def _sensor_columns(body: Body) -> tuple[np.ndarray, int, np.ndarray]:
+    """Columns of sensordata: feet [4], trunk, knee forces [4] (the engine's sensors follow the model's own)."""
+    first = body.mj_model.nsensordata
+    return first + np.arange(4), first + 4, first + 5 + np.arange(4)
+
+
+def _models(body: Body, config: Any, body_values: dict[str, np.ndarray], size: int) -> list[mujoco.MjModel]:
+    """One model per set: the engine model, or a variant of it per distinct body, with the config's solver settings."""
+    base = engine_model(body)
+    names = sorted(body_values)
+    built: dict[tuple, mujoco.MjModel] = {}
+    out = []
+    for i in range(size):
+        key = tuple(float(body_values[n][i]) for n in names)
+        if key not in built:
+            m = variant_model(body, dict(zip(names, key)), model=base) if names else _copy(base)
+            _configure(m, config)
+            built[key] = m
+        out.append(built[key])
+    return out
+
+
+def _copy(m: mujoco.MjModel) -> mujoco.MjModel:
+    import copy
+
+    return copy.copy(m)
+
+
+def _configure(m: mujoco.MjModel, config: Any) -> None:
+    """SimConfig's solver settings and time step, as ``quadgait.sim._configured_model`` does for MJX."""
+    if config.solver_iterations is not None:
+        m.opt.iterations = config.solver_iterations
+    if config.ls_iterations is not None:
+        m.opt.ls_iterations = config.ls_iterations
+    if config.solver_tolerance is not None:
+        m.opt.tolerance = config.solver_tolerance
+        m.opt.ls_tolerance = config.solver_tolerance
+    if config.dt is not None:
+        m.opt.timestep = config.dt
+    m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_AUTORESET
+
+
+def _start_states(models: list[mujoco.MjModel], home: np.ndarray) -> np.ndarray:
+    """[B, nstate] full physics states at the start postures, at rest."""
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    nstate = mujoco.mj_stateSize(models[0], spec)
+    out = np.zeros((len(models), nstate))
+    d = mujoco.MjData(models[0])
+    for i, m in enumerate(models):
+        mujoco.mj_resetData(m, d)
+        d.qpos[:] = home[i]
+        mujoco.mj_getState(m, d, out[i], spec)
+    return out
+
+
+def _initial_cpg(seeds: np.ndarray, start: str) -> cpg.CPGState:
+    """The same start states as the MJX engine (jax.random from each seed), as float64 [B, 4]."""
+    with jax.default_device(jax.devices("cpu")[0]):
+        states = jax.vmap(lambda s: cpg.initial_state(jax.random.key(s), start))(np.asarray(seeds, np.uint32))
+    return cpg.CPGState(*(np.asarray(x, np.float64) for x in states))
+
+
+def _cores() -> int:
+    return max(1, devices.usable_cores())
+
+
+def run(body: Body, config: Any, params: Params, seeds: np.ndarray, body_values: dict[str, np.ndarray],
+        home: np.ndarray, threads: int | None = None) -> tuple[Any, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Roll out B sets; returns ``(Recording [B, S, ...], fell_step, diverged_step, work, mass)`` like the MJX engine.
+
+    ``params`` fields are [B]; ``seeds`` [B]; ``body_values`` name -> [B] (empty: the body
+    itself); ``home`` [B, nq] start postures. Steps are int (-1: did not happen).
+
+    The batch is split into one contiguous part per thread (``threads``, default the
+    usable cores); each thread runs its part's whole closed loop, stepping the physics
+    with ``mujoco.rollout`` on that thread (GIL released) while the other threads' NumPy
+    controller work proceeds: the controller's time overlaps the physics. Sets never
+    interact, so the numbers do not depend on the split.
+    """
+    from quadgait.sim import Recording
+
+    size = int(seeds.shape[0])
+    models = _models(body, config, body_values, size)
+    state = _start_states(models, np.asarray(home, np.float64))
+    c0 = _initial_cpg(seeds, config.start)
+    fields = per_set(params)
+    n = max(1, min(threads or _cores(), size))
+    bounds = np.linspace(0, size, n + 1).astype(int)
+    parts = [slice(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])]
+
+    def one(part: slice):
+        sub = type(fields)(**{f: getattr(fields, f)[part] for f in vars(fields)})
+        return _run_part(body, config, sub, cpg.CPGState(*(x[part] for x in c0)), models[part], state[part])
+
+    if n == 1:
+        results = [one(parts[0])]
+    else:
+        with ThreadPoolExecutor(max_workers=n, thread_name_prefix="quadgait-mujoco") as pool:
+            results = list(pool.map(one, parts))
+    recording = Recording(*(np.concatenate([r[0][k] for r in results]) for k in range(len(Recording._fields))))
+    fell, div, work = (np.concatenate([r[i] for r in results]) for i in (1, 2, 3))
+    mass = np.asarray([float(np.sum(m.body_mass)) for m in models])
+    return recording, fell, div, work, mass
+
+
+def _run_part(body: Body, config: Any, params: Params, c: cpg.CPGState, models: list[mujoco.MjModel],
+              state: np.ndarray) -> tuple[Any, np.ndarray, np.ndarray, np.ndarray]:
+    """The closed loop of one part of the batch on the calling thread (see :func:`run`)."""
+    from quadgait.sim import CONTACT_FORCE_MIN, DIVERGED_SPEED, Recording
+
+    size = len(models)
+    m0 = models[0]
+    dt = float(m0.opt.timestep)
+    pre, every, samples = config.steps(body)
+    total = pre + every * samples
+    nq, nv, nu = m0.nq, m0.nv, m0.nu
+    qpos_at = mujoco.mj_stateSize(m0, mujoco.mjtState.mjSTATE_TIME)
+    qvel_at = qpos_at + nq
+    foot_cols, trunk_col, knee_cols = _sensor_columns(body)
+
+    state = np.ascontiguousarray(state)
+    nxt = np.empty_like(state)
+    sensordata = np.zeros((size, m0.nsensordata))
+    ctrl = np.zeros((size, 1, nu))
+    warm = np.zeros((size, nv))
+    controller = make_controller(params, start=config.start, integrator=config.cpg_integrator,
+                                 substeps=config.cpg_substeps)
+    load = np.zeros((size, 4))  # the first update reads zero loads, as in the MJX engine
+    feet = np.zeros((size, 4))
+    fell_step = np.full(size, -1, np.int64)
+    div_step = np.full(size, -1, np.int64)
+    work = np.zeros(size)
+    cos_tilt = math.cos(config.fall_tilt)
+    trunk_geom = body.trunk_geom
+    box = m0.geom_type[trunk_geom] == mujoco.mjtGeom.mjGEOM_BOX
+    geom_pos = np.asarray(m0.geom_pos[trunk_geom], np.float64)
+    geom_rot = _quat_to_mat(np.asarray(m0.geom_quat[trunk_geom], np.float64))
+    half = np.asarray(m0.geom_size[trunk_geom], np.float64)
+    rec = {k: np.zeros((size, samples) + shape, dtype) for k, (shape, dtype) in _record_layout(nq, config).items()}
+    hip_q, knee_q = _index(qpos_at + body.hip_qpos), _index(qpos_at + body.knee_qpos)
+    hip_v, knee_v = _index(qvel_at + body.hip_dof), _index(qvel_at + body.knee_dof)
+    hip_a, knee_a = _index(body.hip_actuator), _index(body.knee_actuator)
+    qvel = slice(qvel_at, qvel_at + nv)
+    datas = [mujoco.MjData(m0)]
+    control_spec = mujoco.mjtState.mjSTATE_CTRL.value
+
+    pool = mj_rollout.Rollout(nthread=0)  # this thread steps its part; parts run in parallel threads
+    with contextlib.closing(pool):
+        for n in range(1, total + 1):
+            dtheta, dlength = state[:, hip_v], state[:, knee_v]
+            sensors = Sensors(state[:, hip_q], dtheta, state[:, knee_q], dlength, load)
+            c_new, command = controller.apply(c, sensors, dt)  # Eqs. (1)-(10), feed2
+            tau, force = command.hip_torque, command.knee_force
+            ctrl[:, 0, hip_a] = tau
+            ctrl[:, 0, knee_a] = force
+            pool.rollout(models, datas, state, ctrl, nstep=1, skip_checks=True, control_spec=control_spec,
+                         initial_warmstart=warm if config.warmstart else None, state=nxt, sensordata=sensordata)
+            feet_new = sensordata[:, foot_cols]
+            load_new = np.maximum(sensordata[:, knee_cols], 0.0) if config.load_signal == "knee_axial" else feet_new
+            finite = (
+                np.isfinite(nxt).all(axis=1)
+                & (np.abs(nxt[:, qvel]) < DIVERGED_SPEED).all(axis=1)
+                & np.isfinite(np.concatenate(c_new, axis=1)).all(axis=1)
+                & np.isfinite(load_new).all(axis=1)
+            )
+            # Faults stay local: a non-finite set keeps its last finite state (and is flagged).
+            bad = ~finite
+            any_bad = bad.any()
+            if any_bad:
+                nxt[bad] = state[bad]
+                c_new = cpg.CPGState(*(np.where(bad[:, None], old, new) for new, old in zip(c_new, c)))
+                feet_new = np.where(bad[:, None], feet, feet_new)
+                load_new = np.where(bad[:, None], load, load_new)
+                div_step[bad & (div_step < 0)] = n
+            if config.warmstart:
+                new_warm = (nxt[:, qvel] - state[:, qvel]) / dt  # = this step's qacc (Euler): the next warmstart
+                warm = np.where(bad[:, None], warm, new_warm) if any_bad else new_warm
+            j = (n - pre - 1) // every  # the sample this step belongs to (< 0 before the window)
+            if j >= 1:  # work from the first sample on: the interval of the distance
+                power = np.abs(tau * dtheta).sum(axis=1) + np.abs(force * dlength).sum(axis=1)
+                work += np.where(finite, power * dt, 0.0)
+            state, nxt = nxt, state
+            c, feet, load = c_new, feet_new.copy(), load_new.copy()
+            qpos = state[:, qpos_at:qpos_at + nq]
+            quat = qpos[:, 3:7]
+            up_z = 1.0 - 2.0 * (quat[:, 1] ** 2 + quat[:, 2] ** 2)
+            on_floor = sensordata[:, trunk_col] > CONTACT_FORCE_MIN
+            if box:
+                on_floor |= _lowest_corner(qpos, geom_pos, geom_rot, half) <= 0.0
+            if any_bad:
+                on_floor &= finite
+            fallen = (qpos[:, 2] < config.fall_height) | (up_z < cos_tilt) | on_floor
+            fell_step[fallen & (fell_step < 0)] = n
+            if n > pre and (n - pre) % every == 0:
+                k = (n - pre) // every - 1
+                rec["contact"][:, k] = feet > CONTACT_FORCE_MIN
+                rec["swing"][:, k] = cpg.in_swing(c, np)
+                rec["load"][:, k] = load
+                rec["trunk_pos"][:, k] = qpos[:, 0:3]
+                rec["trunk_quat"][:, k] = quat
+                rec["hip_angle"][:, k] = state[:, hip_q]
+                if config.record_qpos:
+                    rec["qpos"][:, k] = qpos
+    return Recording(**rec), fell_step, div_step, work
+
+
+def _index(index: np.ndarray) -> slice | np.ndarray:
+    """A static index as a slice when it steps evenly (a view, no copy), else as it is."""
+    index = np.asarray(index)
+    steps = np.diff(index)
+    if len(index) > 1 and np.all(steps == steps[0]) and steps[0] > 0:
+        return slice(int(index[0]), int(index[-1]) + 1, int(steps[0]))
+    return index
+
+
+def _record_layout(nq: int, config: Any) -> dict[str, tuple[tuple[int, ...], Any]]:
+    """Per-sample shape and dtype of each Recording field (as the MJX engine records them)."""
+    return {
+        "contact": ((4,), bool),
+        "swing": ((4,), bool),
+        "load": ((4,), np.float32),
+        "trunk_pos": ((3,), np.float32),
+        "trunk_quat": ((4,), np.float32),
+        "hip_angle": ((4,), np.float32),
+        "qpos": ((nq if config.record_qpos else 0,), np.float32),
+    }
+
+
+def _quat_to_mat(q: np.ndarray) -> np.ndarray:
+    m = np.zeros(9)
+    mujoco.mju_quat2Mat(m, q)
+    return m.reshape(3, 3)
+
+
+def _lowest_corner(qpos: np.ndarray, geom_pos: np.ndarray, geom_rot: np.ndarray, half: np.ndarray) -> np.ndarray:
+    """World z of the trunk box's lowest corner, [B], from the free joint's position and quaternion.
+
+    The box's axes in the world are R(quat) R_geom; the world z of each is the third row of
+    R(quat) (``row``) times R_geom; the corner lies sum_k |z of axis k| x half_k below the centre.
+    """
+    w, x, y, z = qpos[:, 3], qpos[:, 4], qpos[:, 5], qpos[:, 6]
+    n2 = w * w + x * x + y * y + z * z
+    r0, r1, r2 = 2 * (x * z - w * y) / n2, 2 * (y * z + w * x) / n2, (w * w - x * x - y * y + z * z) / n2
+    centre = qpos[:, 2] + r0 * geom_pos[0] + r1 * geom_pos[1] + r2 * geom_pos[2]
+    drop = 0.0
+    for k in range(3):
+        drop = drop + np.abs(r0 * geom_rot[0, k] + r1 * geom_rot[1, k] + r2 * geom_rot[2, k]) * half[k]
+    return centre - drop
