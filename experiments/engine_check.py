@@ -7,10 +7,11 @@ as many starts per cell. No gallop cell: no gallop's parameters are in the proje
 
 Runs (each compared with a base, set by set and cell by cell):
 - ``mjx``: the fused MJX rollout (float32), the sweep as one batch; ``mjx_split``: the same
-  in batches of 40 (another per-device shape): MJX's own noise floor;
+  in batches of about 20 (another per-device part shape): MJX's own noise floor;
 - ``mujoco``: MuJoCo C (float64), warmstart kept per set; ``mujoco_nowarm``: without it;
 - numerics, MuJoCo C: ``dt_0.5``, ``dt_0.25`` (physics and CPG), ``dt_2``, and at 1 ms the CPG
-  alone refined: ``cpg_sub4`` (4 Euler substeps), ``cpg_exp`` (exponential Euler).
+  alone refined: ``cpg_sub4`` (4 Euler substeps), ``cpg_exp`` (exponential Euler); the same
+  time steps with exponential Euler (``*_exp``; ``dt_0.25_exp`` the finest reference).
 
 Usage: python experiments/engine_check.py [--replicates N] [--out CSV] [--table CSV] [RUN ...]
 ``--base``: the run the others are compared with (default mjx; for numerics dt_0.25).
@@ -41,8 +42,8 @@ DURATION, WINDOW = 8.0, 4.0
 # name -> (SimConfig overrides, batches of)
 RUNS = {
     "mjx": ({"engine": "mjx"}, None),
-    "mjx_split": ({"engine": "mjx"}, 40),
-    "mujoco": ({"engine": "mujoco"}, None),
+    "mjx_split": ({"engine": "mjx"}, 20),  # batches of about 20: another per-device part shape (10, not 22 or 32)
+    "mujoco": ({"engine": "mujoco"}, None),  # (the runs without cpg_integrator take SimConfig's default)
     "mujoco_nowarm": ({"engine": "mujoco", "warmstart": False}, None),
     "dt_2": ({"engine": "mujoco", "dt": 0.002}, None),
     "dt_0.5": ({"engine": "mujoco", "dt": 0.0005}, None),
@@ -50,6 +51,11 @@ RUNS = {
     "cpg_sub4": ({"engine": "mujoco", "cpg_substeps": 4}, None),
     "cpg_exp": ({"engine": "mujoco", "cpg_integrator": "exponential"}, None),
     "mjx_cpg_exp": ({"engine": "mjx", "cpg_integrator": "exponential"}, None),
+    "dt_0.25_exp": ({"engine": "mujoco", "dt": 0.00025, "cpg_integrator": "exponential"}, None),
+    "dt_0.5_exp": ({"engine": "mujoco", "dt": 0.0005, "cpg_integrator": "exponential"}, None),
+    "dt_2_exp": ({"engine": "mujoco", "dt": 0.002, "cpg_integrator": "exponential"}, None),
+    "mujoco_euler": ({"engine": "mujoco", "cpg_integrator": "euler"}, None),
+    "mjx_euler": ({"engine": "mjx", "cpg_integrator": "euler"}, None),
 }
 CANTER = {"theta_d_st": -0.93}
 CANTER_K2 = (0.0, 0.06, 0.08)

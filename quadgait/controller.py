@@ -61,7 +61,7 @@ def make_controller(
     params: Params,
     *,
     start: str = "random",
-    integrator: str = "euler",
+    integrator: str = "exponential",
     substeps: int = 1,
 ) -> Controller:
     """The controller for ``params`` (Table 1 fields: scalars, or [B, 4] arrays for a NumPy batch, :func:`per_set`).

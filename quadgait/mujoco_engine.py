@@ -249,12 +249,12 @@ def _run_part(body: Body, config: Any, params: Params, c: cpg.CPGState, models: 
                          initial_warmstart=warm if config.warmstart else None, state=nxt, sensordata=sensordata)
             feet_new = sensordata[:, foot_cols]
             load_new = np.maximum(sensordata[:, knee_cols], 0.0) if config.load_signal == "knee_axial" else feet_new
-            finite = (
-                np.isfinite(nxt).all(axis=1)
-                & (np.abs(nxt[:, qvel]) < DIVERGED_SPEED).all(axis=1)
-                & np.isfinite(np.concatenate(c_new, axis=1)).all(axis=1)
-                & np.isfinite(load_new).all(axis=1)
-            )
+            # Finite state, CPG and loads (a sum of finite numbers of these sizes is finite; NaN and
+            # inf propagate into it), and no joint past DIVERGED_SPEED (a NaN speed fails the test too).
+            total = nxt.sum(axis=1) + load_new.sum(axis=1)
+            for x in c_new:
+                total += x.sum(axis=1)
+            finite = np.isfinite(total) & (np.abs(nxt[:, qvel]).max(axis=1) < DIVERGED_SPEED)
             # Faults stay local: a non-finite set keeps its last finite state (and is flagged).
             bad = ~finite
             any_bad = bad.any()
@@ -275,13 +275,13 @@ def _run_part(body: Body, config: Any, params: Params, c: cpg.CPGState, models: 
             c, feet, load = c_new, feet_new.copy(), load_new.copy()
             qpos = state[:, qpos_at:qpos_at + nq]
             quat = qpos[:, 3:7]
-            up_z = 1.0 - 2.0 * (quat[:, 1] ** 2 + quat[:, 2] ** 2)
+            up = _trunk_up_row(quat)  # world z of the trunk's x, y, z axes; [2] is the tilt's cosine
             on_floor = sensordata[:, trunk_col] > CONTACT_FORCE_MIN
             if box:
-                on_floor |= _lowest_corner(qpos, geom_pos, geom_rot, half) <= 0.0
+                on_floor |= _lowest_corner(qpos[:, 2], up, geom_pos, geom_rot, half) <= 0.0
             if any_bad:
                 on_floor &= finite
-            fallen = (qpos[:, 2] < config.fall_height) | (up_z < cos_tilt) | on_floor
+            fallen = (qpos[:, 2] < config.fall_height) | (up[2] < cos_tilt) | on_floor
             fell_step[fallen & (fell_step < 0)] = n
             if n > pre and (n - pre) % every == 0:
                 k = (n - pre) // every - 1
@@ -324,16 +324,27 @@ def _quat_to_mat(q: np.ndarray) -> np.ndarray:
     return m.reshape(3, 3)
 
 
-def _lowest_corner(qpos: np.ndarray, geom_pos: np.ndarray, geom_rot: np.ndarray, half: np.ndarray) -> np.ndarray:
-    """World z of the trunk box's lowest corner, [B], from the free joint's position and quaternion.
+def _trunk_up_row(quat: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The third row of the trunk's rotation matrix (world z of its x, y, z axes), [B] each.
 
-    The box's axes in the world are R(quat) R_geom; the world z of each is the third row of
-    R(quat) (``row``) times R_geom; the corner lies sum_k |z of axis k| x half_k below the centre.
+    MuJoCo keeps the free joint's quaternion normalised, so no division by its norm.
     """
-    w, x, y, z = qpos[:, 3], qpos[:, 4], qpos[:, 5], qpos[:, 6]
-    n2 = w * w + x * x + y * y + z * z
-    r0, r1, r2 = 2 * (x * z - w * y) / n2, 2 * (y * z + w * x) / n2, (w * w - x * x - y * y + z * z) / n2
-    centre = qpos[:, 2] + r0 * geom_pos[0] + r1 * geom_pos[1] + r2 * geom_pos[2]
+    w, x, y, z = quat[:, 0], quat[:, 1], quat[:, 2], quat[:, 3]
+    return 2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)
+
+
+def _lowest_corner(height: np.ndarray, up: tuple, geom_pos: np.ndarray, geom_rot: np.ndarray,
+                   half: np.ndarray) -> np.ndarray:
+    """World z of the trunk box's lowest corner, [B]: the centre's height less sum_k |z of box axis k| x half_k.
+
+    ``up`` is :func:`_trunk_up_row`; the box's axes are R(quat) R_geom, at ``geom_pos`` in the trunk frame.
+    """
+    r0, r1, r2 = up
+    centre = height
+    if np.any(geom_pos != 0):
+        centre = height + r0 * geom_pos[0] + r1 * geom_pos[1] + r2 * geom_pos[2]
+    if np.array_equal(geom_rot, np.eye(3)):
+        return centre - np.abs(r0) * half[0] - np.abs(r1) * half[1] - np.abs(r2) * half[2]
     drop = 0.0
     for k in range(3):
         drop = drop + np.abs(r0 * geom_rot[0, k] + r1 * geom_rot[1, k] + r2 * geom_rot[2, k]) * half[k]

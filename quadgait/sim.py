@@ -110,7 +110,10 @@ class SimConfig:
     fall_tilt: float = math.radians(60.0)  # trunk tilted past this (rad): fell
     record_qpos: bool = False  # also record the full qpos (for rendering); off in sweeps
     engine: str = "mjx"  # physics engine, see ENGINES
-    cpg_integrator: str = "euler"  # how the CPG advances over a step, see quadgait.cpg.INTEGRATORS
+    # How the CPG advances over a physics step (quadgait.cpg.INTEGRATORS). Exponential Euler: on the
+    # reference sweep at 1 ms its stride periods lie a median 0.45 % from a 0.25 ms run, explicit Euler's
+    # 0.89 % (4 Euler substeps 0.78 %), at the cost of explicit Euler (experiments/engine_check.py).
+    cpg_integrator: str = "exponential"
     cpg_substeps: int = 1  # CPG steps per physics step (feedback held over the physics step)
     warmstart: bool = True  # mujoco engine: carry each set's solver warmstart from step to step
 

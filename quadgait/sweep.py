@@ -376,9 +376,11 @@ def _model_columns(spec: SweepSpec, sets) -> dict[str, np.ndarray]:
 
 def check_design(spec: SweepSpec, sets, body: Body) -> None:
     """Validate every set's parameters and body values before anything runs or is written."""
+    from quadgait.sim import check_pd_stability
+
     model_cols = _model_columns(spec, sets)
     base = with_overrides(TABLE1, dict(spec.overrides))
-    with_overrides(broadcast(base, len(sets)), model_cols).validate()
+    params = with_overrides(broadcast(base, len(sets)), model_cols).validate()
     body_cols = [a.column for a in spec.axes if a.kind == "body"]
     for name in body_cols:
         values = sets[name].to_numpy()
@@ -388,7 +390,9 @@ def check_design(spec: SweepSpec, sets, body: Body) -> None:
     for name, value in spec.body_overrides:
         if not (math.isfinite(value) and value > 0):
             raise ParameterError(f"body parameter {name} must be > 0, got {value}")
-    spec.config().validate(body)
+    config = spec.config().validate(body)
+    if not body_cols and not spec.body_overrides:  # (with body variants, each chunk checks its own bodies)
+        check_pd_stability(broadcast(params), body, config)
 
 
 def run_chunk(spec: SweepSpec, sets, body: Body | None = None):

@@ -35,6 +35,8 @@ def _run_main(capsys, argv):
         (["run", "--seed", "-3"], "--seed must be in"),
         (["run", "--bogus"], "No such option"),
         (["run", "--start", "gallop"], "Invalid value for '--start'"),
+        (["run", "--engine", "warp"], "Invalid value for '--engine'"),
+        (["run", "--set", "Kv_knee_st=400"], "Kv_knee_st=400, Kp_knee_st=1970 are past the explicit PD limit"),
     ],
 )
 def test_bad_input_is_one_line_and_exit_2(capsys, argv, message):
@@ -124,3 +126,26 @@ def test_printed_phases_wrap_around_the_stride():
     assert _circular(0.998) == 0.0  # lands with LF: printed 0.00, not 1.00
     assert _circular(0.504) == 0.5 and _circular(0.0) == 0.0
     assert _circular(None) is None
+
+
+def test_run_engine_mujoco_json(capsys):
+    code, out, err = _run_main(capsys, RUN + ["--engine", "mujoco", "--json"])
+    assert code == 0, err
+    row = json.loads(out)
+    assert row["gait"] == "trot" and 0.9 < row["speed_mps"] < 1.3
+    assert row["provenance"]["settings"]["engine"] == "mujoco"
+
+
+def test_sweep_engine_mujoco_and_a_gain_past_the_pd_limit_writes_nothing(capsys, tmp_path):
+    out = tmp_path / "bad"
+    code, _, err = _run_main(capsys, ["sweep", "--axis", "k2=0,0.08", "--set", "Kv_knee_st=400", "--out", str(out),
+                                      "--engine", "mujoco", "--quiet", "--no-plot"])
+    assert code == 2 and "past the explicit PD limit" in err and len(err.strip().splitlines()) == 1
+    assert not out.exists()
+    out = tmp_path / "ok"
+    code, text, err = _run_main(capsys, ["sweep", "--axis", "k2=0,0.08", "--duration", "1", "--out", str(out),
+                                         "--engine", "mujoco", "--quiet", "--no-plot"])
+    assert code == 0, err
+    manifest = json.loads((out / "_manifest.json").read_text())
+    assert manifest["spec"]["engine"] == "mujoco"
+    assert "gaits:" in text
