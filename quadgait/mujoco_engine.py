@@ -221,14 +221,16 @@ def _run_part(body: Body, config: Any, params: Params, c: cpg.CPGState, models: 
     feet = np.zeros((size, 4))
     fell_step = np.full(size, -1, np.int64)
     div_step = np.full(size, -1, np.int64)
-    work = np.zeros(size)
+    work_legs = np.zeros((size, 4))
+    all_finite = np.ones(size, bool)
     cos_tilt = math.cos(config.fall_tilt)
     trunk_geom = body.trunk_geom
     box = m0.geom_type[trunk_geom] == mujoco.mjtGeom.mjGEOM_BOX
     geom_pos = np.asarray(m0.geom_pos[trunk_geom], np.float64)
     geom_rot = _quat_to_mat(np.asarray(m0.geom_quat[trunk_geom], np.float64))
     half = np.asarray(m0.geom_size[trunk_geom], np.float64)
-    rec = {k: np.zeros((size, samples) + shape, dtype) for k, (shape, dtype) in _record_layout(nq, config).items()}
+    # Samples first while recording (each sample a contiguous write), sets first at the end.
+    rec = {k: np.zeros((samples, size) + shape, dtype) for k, (shape, dtype) in _record_layout(nq, config).items()}
     hip_q, knee_q = _index(qpos_at + body.hip_qpos), _index(qpos_at + body.knee_qpos)
     hip_v, knee_v = _index(qvel_at + body.hip_dof), _index(qvel_at + body.knee_dof)
     hip_a, knee_a = _index(body.hip_actuator), _index(body.knee_actuator)
@@ -236,7 +238,12 @@ def _run_part(body: Body, config: Any, params: Params, c: cpg.CPGState, models: 
     datas = [mujoco.MjData(m0)]
     control_spec = mujoco.mjtState.mjSTATE_CTRL.value
 
-    pool = mj_rollout.Rollout(nthread=0)  # this thread steps its part; parts run in parallel threads
+    # This thread steps its part (nthread=0: on the calling thread, the GIL released); the parts
+    # run in parallel threads. Measured against one rollout pool of as many threads stepping
+    # the whole batch from one thread, with the controller in between: 0.86 against 0.72 of
+    # the open-loop replay's rate (B = 1024, 2 cores, side by side); 3, 4 or 8 parts on 2
+    # cores ran 0.76, 0.79 and 0.45 against 0.84 for 2.
+    pool = mj_rollout.Rollout(nthread=0)
     with contextlib.closing(pool):
         for n in range(1, total + 1):
             dtheta, dlength = state[:, hip_v], state[:, knee_v]
@@ -249,12 +256,18 @@ def _run_part(body: Body, config: Any, params: Params, c: cpg.CPGState, models: 
                          initial_warmstart=warm if config.warmstart else None, state=nxt, sensordata=sensordata)
             feet_new = sensordata[:, foot_cols]
             load_new = np.maximum(sensordata[:, knee_cols], 0.0) if config.load_signal == "knee_axial" else feet_new
-            # Finite state, CPG and loads (a sum of finite numbers of these sizes is finite; NaN and
-            # inf propagate into it), and no joint past DIVERGED_SPEED (a NaN speed fails the test too).
-            total = nxt.sum(axis=1) + load_new.sum(axis=1)
-            for x in c_new:
-                total += x.sum(axis=1)
-            finite = np.isfinite(total) & (np.abs(nxt[:, qvel]).max(axis=1) < DIVERGED_SPEED)
+            # Finite state, CPG and loads, and no joint past DIVERGED_SPEED: first for the whole part
+            # at once (a sum of finite numbers of these sizes is finite, NaN and inf propagate into
+            # it; a NaN speed fails the bound), set by set only when that fails.
+            total = float(nxt.sum()) + float(load_new.sum()) + sum(float(x.sum()) for x in c_new)
+            speeds = nxt[:, qvel]
+            if math.isfinite(total) and max(-float(speeds.min()), float(speeds.max())) < DIVERGED_SPEED:
+                finite = all_finite
+            else:
+                per_set = nxt.sum(axis=1) + load_new.sum(axis=1)
+                for x in c_new:
+                    per_set += x.sum(axis=1)
+                finite = np.isfinite(per_set) & (np.abs(speeds).max(axis=1) < DIVERGED_SPEED)
             # Faults stay local: a non-finite set keeps its last finite state (and is flagged).
             bad = ~finite
             any_bad = bad.any()
@@ -269,8 +282,11 @@ def _run_part(body: Body, config: Any, params: Params, c: cpg.CPGState, models: 
                 warm = np.where(bad[:, None], warm, new_warm) if any_bad else new_warm
             j = (n - pre - 1) // every  # the sample this step belongs to (< 0 before the window)
             if j >= 1:  # work from the first sample on: the interval of the distance
-                power = np.abs(tau * dtheta).sum(axis=1) + np.abs(force * dlength).sum(axis=1)
-                work += np.where(finite, power * dt, 0.0)
+                power = np.abs(tau * dtheta)
+                power += np.abs(force * dlength)
+                if any_bad:
+                    power[bad] = 0.0
+                work_legs += power  # W per leg; x dt and summed over the legs at the end
             state, nxt = nxt, state
             c, feet, load = c_new, feet_new.copy(), load_new.copy()
             qpos = state[:, qpos_at:qpos_at + nq]
@@ -285,15 +301,16 @@ def _run_part(body: Body, config: Any, params: Params, c: cpg.CPGState, models: 
             fell_step[fallen & (fell_step < 0)] = n
             if n > pre and (n - pre) % every == 0:
                 k = (n - pre) // every - 1
-                rec["contact"][:, k] = feet > CONTACT_FORCE_MIN
-                rec["swing"][:, k] = cpg.in_swing(c, np)
-                rec["load"][:, k] = load
-                rec["trunk_pos"][:, k] = qpos[:, 0:3]
-                rec["trunk_quat"][:, k] = quat
-                rec["hip_angle"][:, k] = state[:, hip_q]
+                rec["contact"][k] = feet > CONTACT_FORCE_MIN
+                rec["swing"][k] = cpg.in_swing(c, np)
+                rec["load"][k] = load
+                rec["trunk_pos"][k] = qpos[:, 0:3]
+                rec["trunk_quat"][k] = quat
+                rec["hip_angle"][k] = state[:, hip_q]
                 if config.record_qpos:
-                    rec["qpos"][:, k] = qpos
-    return Recording(**rec), fell_step, div_step, work
+                    rec["qpos"][k] = qpos
+    recording = Recording(**{k: np.ascontiguousarray(np.swapaxes(v, 0, 1)) for k, v in rec.items()})
+    return recording, fell_step, div_step, work_legs.sum(axis=1) * dt
 
 
 def _index(index: np.ndarray) -> slice | np.ndarray:
