@@ -45,10 +45,12 @@ RUNS = {
     "mjx_split": ({"engine": "mjx"}, 20),  # batches of about 20: another per-device part shape (10, not 22 or 32)
     "mujoco": ({"engine": "mujoco"}, None),  # (the runs without cpg_integrator take SimConfig's default)
     "mujoco_nowarm": ({"engine": "mujoco", "warmstart": False}, None),
-    "dt_2": ({"engine": "mujoco", "dt": 0.002}, None),
-    "dt_0.5": ({"engine": "mujoco", "dt": 0.0005}, None),
-    "dt_0.25": ({"engine": "mujoco", "dt": 0.00025}, None),
-    "cpg_sub4": ({"engine": "mujoco", "cpg_substeps": 4}, None),
+    # explicit-Euler CPG (the default when docs/numerics_check_120*.csv were made; their
+    # "mujoco" run is Euler too, "mujoco_euler" in the _exp file)
+    "dt_2": ({"engine": "mujoco", "dt": 0.002, "cpg_integrator": "euler"}, None),
+    "dt_0.5": ({"engine": "mujoco", "dt": 0.0005, "cpg_integrator": "euler"}, None),
+    "dt_0.25": ({"engine": "mujoco", "dt": 0.00025, "cpg_integrator": "euler"}, None),
+    "cpg_sub4": ({"engine": "mujoco", "cpg_substeps": 4, "cpg_integrator": "euler"}, None),
     "cpg_exp": ({"engine": "mujoco", "cpg_integrator": "exponential"}, None),
     "mjx_cpg_exp": ({"engine": "mjx", "cpg_integrator": "exponential"}, None),
     "dt_0.25_exp": ({"engine": "mujoco", "dt": 0.00025, "cpg_integrator": "exponential"}, None),

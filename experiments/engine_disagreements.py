@@ -4,7 +4,7 @@ Reads the per-set table of ``engine_check.py`` (``--table``), takes the sets who
 gait differs between ``mjx`` and ``mujoco``, and reruns them in MuJoCo C at dt 0.25 ms with
 both CPG integrators (and at 0.5 ms), printing each set's gait under every run.
 
-Usage: python experiments/engine_disagreements.py docs/engine_check_480_sets.csv --replicates 16 [--integrator euler]
+Usage: python experiments/engine_disagreements.py docs/engine_check_480_euler_sets.csv --replicates 16 --integrator euler
 (``--replicates`` and ``--integrator`` as the table was made.)
 """
 from __future__ import annotations
@@ -14,8 +14,8 @@ import json
 
 import numpy as np
 import pandas as pd
-
 from engine_check import DURATION, WINDOW, reference_sets
+
 from quadgait import body as body_mod
 from quadgait.params import take
 from quadgait.sim import SimConfig, simulate

@@ -11,11 +11,27 @@ from quadgait import devices as _devices
 _devices.configure()  # one CPU device per core, before JAX starts its backend (quadgait.devices)
 
 from quadgait._version import __version__  # noqa: E402
-from quadgait.body import BODY_PARAMETERS, LEGS, Body, BodyBatch, default_body, load, variants  # noqa: E402
+from quadgait.body import (  # noqa: E402
+    BODY_PARAMETERS,
+    LEGS,
+    Body,
+    BodyBatch,
+    default_body,
+    load,
+    variants,
+)
 from quadgait.controller import Command, Controller, Sensors, make_controller  # noqa: E402
 from quadgait.cpg import CPGState  # noqa: E402
 from quadgait.errors import BodyError, ConfigError, ParameterError, QuadgaitError  # noqa: E402
-from quadgait.params import PARAMETER_INFO, TABLE1, Params, batch, grid, resolve_name, with_overrides  # noqa: E402
+from quadgait.params import (  # noqa: E402
+    PARAMETER_INFO,
+    TABLE1,
+    Params,
+    batch,
+    grid,
+    resolve_name,
+    with_overrides,
+)
 from quadgait.sim import ENGINES, Recording, Rollout, SimConfig, make_rollout, simulate  # noqa: E402
 
 __all__ = [

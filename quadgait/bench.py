@@ -1,4 +1,4 @@
-"""Throughput benchmark: the fused CPG-PD-MJX rollout against its baselines, side by side in one run.
+"""Throughput benchmark: both engines' closed loops against their baselines, side by side in one run.
 
 What :func:`run_benchmark` measures, on one machine and one model (the bundled body unless given):
 
@@ -18,18 +18,25 @@ What :func:`run_benchmark` measures, on one machine and one model (the bundled b
    a walk, almost never), so ``controller_overhead_vs_full_solver``, against it, is a lower
    bound on what the CPG, PD, load decoding and bookkeeping cost (negative where the fused
    rollout stops early more).
-3. ``python_loop_steps_per_s``: MuJoCo C ``mj_step`` with a NumPy CPG/PD controller in a
-   Python loop (:class:`NumpyController`, the same equations as :mod:`quadgait.cpg` and
-   :mod:`quadgait.control`, loads from ``mj_contactForce``), one env, one thread.
+3. ``python_loop_steps_per_s``: MuJoCo C ``mj_step`` with the project's controller in NumPy
+   in a Python loop (:class:`NumpyController`, a thin use of :mod:`quadgait.controller`,
+   loads from the C engine's touch sensors), one env, one thread.
 4. ``rollout_steps_per_s`` {B: steps/s}: ``mujoco.rollout`` open loop on ``os.cpu_count()``
-   threads, zero control (and ``rollout_replay_steps_per_s`` with the replayed controls).
+   threads, zero control (and ``rollout_replay_steps_per_s`` with the replayed controls:
+   the physics of a walk without a controller).
+   ``mujoco_closed_loop_steps_per_s`` {B: env-steps/s}: the MuJoCo C engine
+   (``SimConfig(engine="mujoco")``, :mod:`quadgait.mujoco_engine`) on the fused rollout's
+   sets, timed in alternation with the open-loop replay at the rollout batches
+   (:data:`REPLAY_ROUNDS` rounds, best of each), alone at the others.
 5. ``compile_s``: the first call of the fused rollout in a new process with a fresh (empty)
    persistent cache; ``compile_cached_s``: the same first call in another new process whose
    persistent cache the first one filled (tracing and cache load included).
 6. ``bytes_per_set``: peak-RSS growth of one rollout call in a process at B = 1024 against
    one at B = 256, per set (after compile, freed memory given back and the peak mark reset);
    ``record_bytes_per_set`` is the analytic recording size.
-7. ``ratios`` against the project's goals (:data:`GOALS`), ``meets_goals``.
+7. ``ratios`` against the project's goals (:data:`GOALS`), ``meets_goals``: the best engine
+   and MJX against the open-loop replay, both engines against the Python loop, at
+   :data:`REFERENCE_BATCH`.
 
 Rates are best-of-a-few timed calls (a call of >= 1 s is timed once): the machine may be
 shared, so compare the ratios, measured seconds apart in one run, rather than absolute
@@ -94,7 +101,7 @@ GOALS = {
     "compile_cached_s": "< 3.0",
 }
 ENGINES = ("mjx", "mujoco")
-REPLAY_ROUNDS = 2  # open-loop replay and the MuJoCo closed loop timed in alternation, best of each
+REPLAY_ROUNDS = 4  # open-loop replay and the MuJoCo closed loop timed in alternation, best of each
 K2_SPREAD = (0.07, 0.09)  # k2 (Table 1: 0.08) drawn uniformly, so that the sets differ
 CHILD_TIMEOUT_S = 300
 
@@ -656,12 +663,14 @@ def run_benchmark(
         t0 = time.perf_counter()
         rollout: dict[int, dict[str, Any]] = {}
         closed: dict[int, dict[str, Any]] = {}
+        paired: dict[int, list[float]] = {}  # closed loop / replay of each round, measured seconds apart
         c_config = dataclasses.replace(config, engine="mujoco")
         for b in sorted(set(rollout_batches) | (set(batches) if want_c else set())):
             job = _Fused(body, c_config, b) if want_c else None
             if job is not None:
                 job.compile()  # the first call: sensor model, thread pool, code paths
             for _ in range(REPLAY_ROUNDS if b in rollout_batches else 1):
+                r = m = None
                 if b in rollout_batches:
                     r = _rollout(body, b, total_steps, nthread, controls)
                     if b not in rollout or r["replay_steps_per_s"] > rollout[b]["replay_steps_per_s"]:
@@ -670,6 +679,8 @@ def run_benchmark(
                     m = job.measure()
                     if b not in closed or m["steps_per_s"] > closed[b]["steps_per_s"]:
                         closed[b] = m
+                if r is not None and m is not None:
+                    paired.setdefault(b, []).append(m["steps_per_s"] / r["replay_steps_per_s"])
             if b in rollout:
                 log(f"rollout  B={b:5d}: {rollout[b]['steps_per_s']:10.0f} steps/s on {nthread} threads "
                     f"(replayed walk {rollout[b]['replay_steps_per_s']:.0f})")
@@ -739,9 +750,12 @@ def run_benchmark(
         "reference_batch": ref_b,
         "rollout_batch": roll_b,
         "best_engine_over_rollout_replay": best_engine / ref_replay,
-        "best_engine": "mjx" if ref_fused >= ref_closed else ("mujoco" if math.isfinite(ref_closed) else None),
+        "best_engine": max(((v, k) for k, v in (("mjx", ref_fused), ("mujoco", ref_closed)) if math.isfinite(v)),
+                           default=(math.nan, None))[1],
         "fused_over_rollout_replay": ref_fused / ref_replay,
         "mujoco_over_rollout_replay": ref_closed / ref_replay,
+        # the median over rounds of the closed loop against the replay timed just before it
+        "mujoco_over_rollout_replay_paired": float(np.median(paired[roll_b])) if paired.get(roll_b) else math.nan,
         "mujoco_over_fused": ref_closed / ref_fused,
         "fused_over_rollout": ref_fused / ref_rollout,
         "controller_overhead": overhead,
@@ -753,13 +767,14 @@ def run_benchmark(
         "mjx_physics_over_rollout": physics_rate.get(ref_b, math.nan) / ref_rollout,
         "compile_cached_s": warm["first_call_s"],
     }
+    # None where the engine a goal is about was not timed (--engine).
     meets = {
         "best_engine_over_rollout_replay": ratios["best_engine_over_rollout_replay"] >= 0.9,
-        "fused_over_rollout_replay": ratios["fused_over_rollout_replay"] >= 0.5,
-        "controller_overhead": bool(overhead) and all(v < 0.05 for v in overhead.values()),
-        "fused_over_python_loop": ratios["fused_over_python_loop"] >= 4.0,
-        "mujoco_over_python_loop": ratios["mujoco_over_python_loop"] >= 4.0,
-        "compile_cached_s": warm["first_call_s"] < 3.0,
+        "fused_over_rollout_replay": ratios["fused_over_rollout_replay"] >= 0.5 if want_mjx else None,
+        "controller_overhead": all(v < 0.05 for v in overhead.values()) if want_mjx else None,
+        "fused_over_python_loop": ratios["fused_over_python_loop"] >= 4.0 if want_mjx else None,
+        "mujoco_over_python_loop": ratios["mujoco_over_python_loop"] >= 4.0 if want_c else None,
+        "compile_cached_s": warm["first_call_s"] < 3.0 if want_mjx else None,
     }
     machine["loadavg_end"] = list(os.getloadavg())
     default_samples = SimConfig().steps(body)[2]
@@ -808,6 +823,7 @@ def run_benchmark(
         "detail": {
             "fused": fused,
             "mujoco_closed_loop": closed,
+            "mujoco_over_rollout_replay_by_round": paired,
             "mjx_physics": physics,
             "mjx_physics_replay": replay,
             "mjx_physics_full_solver": full_solver,
@@ -852,7 +868,7 @@ def format_report(result: dict[str, Any]) -> str:
     overhead_full = by_batch(ratios.get("controller_overhead_vs_full_solver", {}))
     meets = result.get("meets_goals", {})
     s, m = result["settings"], result["machine"]
-    mark = lambda key: "ok" if meets.get(key) else "MISSED"  # noqa: E731
+    mark = lambda key: "not run" if meets.get(key, False) is None else ("ok" if meets.get(key) else "MISSED")  # noqa: E731
     na = float("nan")
     lines = [
         f"quadgait benchmark: {s['steps']} steps of {s['dt'] * 1e3:g} ms, solver {s['solver_iterations']}/"
@@ -889,7 +905,8 @@ def format_report(result: dict[str, Any]) -> str:
         f"goals (B={ratios['reference_batch']}; rollout at B={ratios['rollout_batch']}):",
         f"  best engine / replay    {ratios.get('best_engine_over_rollout_replay', na):7.2f}   goal "
         f"{GOALS['best_engine_over_rollout_replay']:>22}  {mark('best_engine_over_rollout_replay')}  "
-        f"(best: {ratios.get('best_engine')}; mujoco C {ratios.get('mujoco_over_rollout_replay', na):.2f})",
+        f"(best: {ratios.get('best_engine')}; mujoco C {ratios.get('mujoco_over_rollout_replay', na):.2f}, "
+        f"median of rounds {ratios.get('mujoco_over_rollout_replay_paired', na):.2f})",
         f"  mjx fused / replay      {ratios.get('fused_over_rollout_replay', na):7.2f}   goal "
         f"{GOALS['fused_over_rollout_replay']:>22}  {mark('fused_over_rollout_replay')}",
         f"  controller overhead     {max(overhead.values(), default=na) * 100:6.1f}%   goal "

@@ -426,7 +426,9 @@ def plot_profile(out_dir, x, output) -> None:
 @click.option("--height", type=int, default=320, show_default=True)
 @click.option("--camera", type=click.Choice(["track", "side", "back"]), default="track", show_default=True,
               help="A camera that follows the trunk.")
-def render(video, assignments, params_file, duration, seed, start, model_file, fps, width, height, camera) -> None:
+@click.option("--engine", type=click.Choice(ENGINE_CHOICES), default="mjx", show_default=True, help=ENGINE_HELP)
+def render(video, assignments, params_file, duration, seed, start, model_file, fps, width, height, camera,
+           engine) -> None:
     """A video of one parameter set (MuJoCo's offscreen renderer; MUJOCO_GL=egl by default)."""
     from quadgait import body as body_mod
     from quadgait import render as render_mod
@@ -447,7 +449,7 @@ def render(video, assignments, params_file, duration, seed, start, model_file, f
     params = from_mapping(overrides, TABLE1)
     base = body_mod.load(model_file) if model_file else body_mod.default_body()
     config = SimConfig(duration=duration, record_window=duration, record_interval=1.0 / fps, start=start,
-                       record_qpos=True).validate(base)
+                       record_qpos=True, engine=engine).validate(base)
     target = body_mod.variants([body_values], base) if body_values else base
     enable_compilation_cache()
     rollout = simulate(params, seeds=seed, body=target, config=config)

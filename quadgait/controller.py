@@ -13,8 +13,8 @@ optax's ``GradientTransformation``: ``init(key) -> CPGState`` draws a start stat
 It is the one controller of quadgait: the fused MJX rollout calls it inside ``jax.vmap``
 (JAX, float32, one set), the MuJoCo C engine calls it on NumPy arrays (float64, all B sets
 at once: sensors and parameter fields [B, 4], see :func:`per_set`). The array
-library follows the parameters (:func:`quadgait.cpg.namespace`): NumPy parameters with JAX
-sensors are not mixed.
+library follows the arguments (:func:`quadgait.cpg.namespace`): JAX as soon as the state,
+the sensors or the parameters are JAX arrays (or traced), NumPy otherwise.
 """
 
 from __future__ import annotations
@@ -73,12 +73,11 @@ def make_controller(
     if integrator not in cpg.INTEGRATORS:
         raise ValueError(f"unknown CPG integrator {integrator!r}; use one of {', '.join(cpg.INTEGRATORS)}")
 
-    xp = cpg.namespace(params)  # NumPy for a NumPy batch, jax.numpy inside a trace
-
     def init(key: jax.Array) -> cpg.CPGState:
         return cpg.initial_state(key, start)
 
     def apply(state: cpg.CPGState, sensors: Sensors, dt: float) -> tuple[cpg.CPGState, Command]:
+        xp = cpg.namespace(state, sensors, params)  # jax.numpy if any of them is JAX (or traced), else NumPy
         theta, dtheta = sensors.hip_angle, sensors.hip_velocity
         feed_e, feed1_f = control.hip_feedback(params, theta)  # Eq. (10)
         feed_f = feed1_f + control.load_feedback(params, sensors.load)  # feed2 (DESIGN.md reading 5)

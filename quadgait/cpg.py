@@ -5,7 +5,8 @@ array. The functions are pure and written once for both array libraries: called 
 NumPy arrays they compute in NumPy (the MuJoCo C engine, float64, a batch [B, 4] at a
 time), called with JAX arrays or inside a trace they compute in ``jax.numpy`` (the fused
 MJX rollout, float32, one network under ``jax.vmap``). Arrays are [..., 4] (legs last);
-parameter fields broadcast against them (scalars, or [B, 1] for a NumPy batch).
+parameter fields broadcast against them (scalars, or [B, 4] for a NumPy batch:
+:func:`quadgait.controller.per_set`).
 """
 
 from __future__ import annotations
@@ -160,7 +161,8 @@ def _exponential_step(state: CPGState, params: Params, feed_e: Any, feed_f: Any,
     """Exponential Euler of Eqs. (1)-(7): u -> I + (u - I) exp(-h/T_r), v -> y + (v - y) exp(-h/T_a).
 
     The inputs I (coupling, drive, fatigue, feedback) and outputs y are held over the step;
-    the linear leak is integrated exactly, so the step is stable for any h/T_r.
+    the linear leak is integrated exactly (so it cannot overshoot, whatever h/T_r); the held
+    coupling can still go unstable at large steps.
     """
     xp = xp or namespace(state, params, feed_e, feed_f)
     drive_e, drive_f, y_e, y_f = _inputs(state, params, feed_e, feed_f, False, xp)

@@ -1,10 +1,11 @@
 """The MuJoCo C engine: float64 physics for all B sets in parallel threads, the one controller in NumPy.
 
-``SimConfig(engine="mujoco")``. Each physics step is one call of ``mujoco.rollout``'s
-thread pool for the whole batch, one step long (its C loop sets each set's state, steps it,
-and copies the new state and sensors out, with the GIL released); between calls the
-controller (:mod:`quadgait.controller`, the same functions the fused MJX step traces) runs on
-all sets at once in NumPy, float64.
+``SimConfig(engine="mujoco")``. The batch is split into one contiguous part per core, each
+run by its own Python thread. Each physics step of a part is one ``mujoco.rollout`` call,
+one step long, on that thread (its C loop sets each set's state, steps it, and copies the
+new state and sensors out, with the GIL released); between calls the controller
+(:mod:`quadgait.controller`, the same functions the fused MJX step traces) runs on all the
+part's sets at once in NumPy, float64.
 
 - Foot loads come from one touch sensor per foot (a sphere site 1.5 x the foot's radius
   around it: the normal force of the foot's contacts, as the MJX engine's
@@ -39,7 +40,7 @@ from mujoco import rollout as mj_rollout
 from quadgait import cpg, devices
 from quadgait.body import Body, variant_model
 from quadgait.controller import Sensors, make_controller, per_set
-from quadgait.errors import BodyError
+from quadgait.errors import BodyError, ConfigError
 from quadgait.params import Params
 
 __all__ = ["engine_model", "run", "FOOT_SITE_SCALE", "SENSORS"]
@@ -107,9 +108,22 @@ def _models(body: Body, config: Any, body_values: dict[str, np.ndarray], size: i
         if key not in built:
             m = variant_model(body, dict(zip(names, key)), model=base) if names else _copy(base)
             _configure(m, config)
+            _check_warmstart_recovery(m, config)
             built[key] = m
         out.append(built[key])
     return out
+
+
+def _check_warmstart_recovery(m: mujoco.MjModel, config: Any) -> None:
+    """The per-set warmstart is recovered as (qvel' - qvel) / h: exact only for Euler without implicit damping."""
+    if not config.warmstart:
+        return
+    implicit = not (m.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_EULERDAMP) and np.any(m.dof_damping > 0)
+    if m.opt.integrator != mujoco.mjtIntegrator.mjINT_EULER or implicit:
+        raise ConfigError(
+            "the MuJoCo C engine recovers each set's solver warmstart from an explicit Euler step; this model "
+            "integrates otherwise (another integrator, or joint damping with eulerdamp on): use warmstart=False"
+        )
 
 
 def _copy(m: mujoco.MjModel) -> mujoco.MjModel:
@@ -198,7 +212,14 @@ def run(body: Body, config: Any, params: Params, seeds: np.ndarray, body_values:
 def _run_part(body: Body, config: Any, params: Params, c: cpg.CPGState, models: list[mujoco.MjModel],
               state: np.ndarray) -> tuple[Any, np.ndarray, np.ndarray, np.ndarray]:
     """The closed loop of one part of the batch on the calling thread (see :func:`run`)."""
-    from quadgait.sim import CONTACT_FORCE_MIN, DIVERGED_SPEED, Recording
+    from quadgait.sim import (
+        CONTACT_FORCE_MIN,
+        DIVERGED_SPEED,
+        Recording,
+        lowest_corner,
+        trunk_box,
+        trunk_up_row,
+    )
 
     size = len(models)
     m0 = models[0]
@@ -224,11 +245,7 @@ def _run_part(body: Body, config: Any, params: Params, c: cpg.CPGState, models: 
     work_legs = np.zeros((size, 4))
     all_finite = np.ones(size, bool)
     cos_tilt = math.cos(config.fall_tilt)
-    trunk_geom = body.trunk_geom
-    box = m0.geom_type[trunk_geom] == mujoco.mjtGeom.mjGEOM_BOX
-    geom_pos = np.asarray(m0.geom_pos[trunk_geom], np.float64)
-    geom_rot = _quat_to_mat(np.asarray(m0.geom_quat[trunk_geom], np.float64))
-    half = np.asarray(m0.geom_size[trunk_geom], np.float64)
+    box = trunk_box(body)
     # Samples first while recording (each sample a contiguous write), sets first at the end.
     rec = {k: np.zeros((samples, size) + shape, dtype) for k, (shape, dtype) in _record_layout(nq, config).items()}
     hip_q, knee_q = _index(qpos_at + body.hip_qpos), _index(qpos_at + body.knee_qpos)
@@ -291,12 +308,12 @@ def _run_part(body: Body, config: Any, params: Params, c: cpg.CPGState, models: 
             c, feet, load = c_new, feet_new.copy(), load_new.copy()
             qpos = state[:, qpos_at:qpos_at + nq]
             quat = qpos[:, 3:7]
-            up = _trunk_up_row(quat)  # world z of the trunk's x, y, z axes; [2] is the tilt's cosine
+            up = trunk_up_row(quat)  # world z of the trunk's x, y, z axes; [2] is the tilt's cosine
             on_floor = sensordata[:, trunk_col] > CONTACT_FORCE_MIN
-            if box:
-                on_floor |= _lowest_corner(qpos[:, 2], up, geom_pos, geom_rot, half) <= 0.0
             if any_bad:
                 on_floor &= finite
+            if box is not None:  # the box's lowest corner after the step, as the MJX engine tests it
+                on_floor |= lowest_corner(qpos[:, 2], up, *box) <= 0.0
             fallen = (qpos[:, 2] < config.fall_height) | (up[2] < cos_tilt) | on_floor
             fell_step[fallen & (fell_step < 0)] = n
             if n > pre and (n - pre) % every == 0:
@@ -335,34 +352,3 @@ def _record_layout(nq: int, config: Any) -> dict[str, tuple[tuple[int, ...], Any
     }
 
 
-def _quat_to_mat(q: np.ndarray) -> np.ndarray:
-    m = np.zeros(9)
-    mujoco.mju_quat2Mat(m, q)
-    return m.reshape(3, 3)
-
-
-def _trunk_up_row(quat: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The third row of the trunk's rotation matrix (world z of its x, y, z axes), [B] each.
-
-    MuJoCo keeps the free joint's quaternion normalised, so no division by its norm.
-    """
-    w, x, y, z = quat[:, 0], quat[:, 1], quat[:, 2], quat[:, 3]
-    return 2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)
-
-
-def _lowest_corner(height: np.ndarray, up: tuple, geom_pos: np.ndarray, geom_rot: np.ndarray,
-                   half: np.ndarray) -> np.ndarray:
-    """World z of the trunk box's lowest corner, [B]: the centre's height less sum_k |z of box axis k| x half_k.
-
-    ``up`` is :func:`_trunk_up_row`; the box's axes are R(quat) R_geom, at ``geom_pos`` in the trunk frame.
-    """
-    r0, r1, r2 = up
-    centre = height
-    if np.any(geom_pos != 0):
-        centre = height + r0 * geom_pos[0] + r1 * geom_pos[1] + r2 * geom_pos[2]
-    if np.array_equal(geom_rot, np.eye(3)):
-        return centre - np.abs(r0) * half[0] - np.abs(r1) * half[1] - np.abs(r2) * half[2]
-    drop = 0.0
-    for k in range(3):
-        drop = drop + np.abs(r0 * geom_rot[0, k] + r1 * geom_rot[1, k] + r2 * geom_rot[2, k]) * half[k]
-    return centre - drop

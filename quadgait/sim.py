@@ -41,8 +41,8 @@ import mujoco
 import numpy as np
 
 from quadgait import cache, cpg, devices
-from quadgait.controller import Sensors, make_controller
 from quadgait.body import Body, BodyBatch, default_body, mjx
+from quadgait.controller import Sensors, make_controller
 from quadgait.errors import ConfigError, ParameterError
 from quadgait.params import TABLE1, Params, batch_size, broadcast, take
 
@@ -295,6 +295,7 @@ def _configured_model(body: Body, config: SimConfig, model: Any) -> Any:
         changes["ls_iterations"] = config.ls_iterations
     if config.solver_tolerance is not None:
         changes["tolerance"] = jnp.asarray(config.solver_tolerance, opt.tolerance.dtype)
+        changes["ls_tolerance"] = jnp.asarray(config.solver_tolerance, opt.ls_tolerance.dtype)
     if config.dt is not None:
         changes["timestep"] = jnp.asarray(config.dt, opt.timestep.dtype)
     return model.replace(opt=opt.replace(**changes)) if changes else model
@@ -322,6 +323,42 @@ def _placer(first: np.ndarray, second: np.ndarray, size: int):
     return lambda a, b: jnp.concatenate([a, b, jnp.zeros(1, a.dtype)])[fixed]
 
 
+def trunk_box(body: Body) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """(position [3], rotation [3, 3], half sizes [3]) of the trunk's box geom in the trunk frame; None if not a box."""
+    m, g = body.mj_model, body.trunk_geom
+    if m.geom_type[g] != mujoco.mjtGeom.mjGEOM_BOX:
+        return None
+    rot = np.zeros(9)
+    mujoco.mju_quat2Mat(rot, np.asarray(m.geom_quat[g], np.float64))
+    return np.asarray(m.geom_pos[g], np.float64), rot.reshape(3, 3), np.asarray(m.geom_size[g], np.float64)
+
+
+def trunk_up_row(quat: Any) -> tuple[Any, Any, Any]:
+    """World z of the trunk's x, y and z axes (the third row of its rotation) from the free joint's quaternion (w, x, y, z).
+
+    MuJoCo keeps that quaternion normalised. Arrays [...] each; NumPy or JAX by the argument.
+    """
+    w, x, y, z = quat[..., 0], quat[..., 1], quat[..., 2], quat[..., 3]
+    return 2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)
+
+
+def lowest_corner(height: Any, up: tuple, pos: np.ndarray, rot: np.ndarray, half: np.ndarray) -> Any:
+    """World z of the trunk box's lowest corner: the centre's height less sum_k |z of box axis k| x half_k.
+
+    ``height`` is the trunk frame's z (qpos[2]), ``up`` :func:`trunk_up_row`, the box from
+    :func:`trunk_box` (its axes are R(quat) R_geom). Both engines test falls with it, on the
+    state after the step.
+    """
+    xp = cpg.namespace(height, up)
+    r0, r1, r2 = up
+    centre = height + (r0 * pos[0] + r1 * pos[1] + r2 * pos[2] if np.any(pos != 0) else 0.0)
+    drop = 0.0
+    for k in range(3):
+        axis_z = r0 * rot[0, k] + r1 * rot[1, k] + r2 * rot[2, k] if not np.array_equal(rot, np.eye(3)) else up[k]
+        drop = drop + xp.abs(axis_z) * half[k]
+    return centre - drop
+
+
 def _make_step(body: Body, config: SimConfig, model: Any, params: Params):
     """The fused step of one env: the controller (feedback, Eqs. 1-10; :mod:`quadgait.controller`) -> mjx.step."""
     dt = config.timestep(body)
@@ -335,18 +372,13 @@ def _make_step(body: Body, config: SimConfig, model: Any, params: Params):
     controls = _placer(body.hip_actuator, body.knee_actuator, body.mj_model.nu)
     cos_tilt = math.cos(config.fall_tilt)
 
-    trunk_geom = body.trunk_geom
-    trunk_box = body.mj_model.geom_type[trunk_geom] == mujoco.mjtGeom.mjGEOM_BOX
-    trunk_half = jnp.asarray(body.mj_model.geom_size[trunk_geom], jnp.float32)
+    box = trunk_box(body)
 
     def sense(d) -> tuple[jax.Array, jax.Array, jax.Array]:
         """(foot normal forces [4], load signal [4], trunk on the floor) of a stepped state."""
         feet, trunk_load = foot_loads(body, d)
         load = jnp.maximum(knee_a(d.actuator_force), 0.0) if config.load_signal == "knee_axial" else feet
         on_floor = trunk_load > CONTACT_FORCE_MIN  # 0 unless the model has a trunk-floor pair
-        if trunk_box:  # the box's lowest corner at or below the floor plane (z = 0)
-            lowest = d.geom_xpos[trunk_geom, 2] - jnp.sum(jnp.abs(d.geom_xmat[trunk_geom, 2, :]) * trunk_half)
-            on_floor = on_floor | (lowest <= 0.0)
         return feet, load, on_floor
 
     def step(state: _State, in_window: jax.Array) -> _State:
@@ -376,9 +408,10 @@ def _make_step(body: Body, config: SimConfig, model: Any, params: Params):
         c_kept, feet, load, trunk_on_floor = jax.tree_util.tree_map(
             keep, (c, feet, load, trunk_on_floor), (state.cpg, state.feet, state.load, jnp.zeros((), bool))
         )
-        quat = d_kept.qpos[3:7]
-        up_z = 1.0 - 2.0 * (quat[1] ** 2 + quat[2] ** 2)  # world z of the trunk's z axis
-        fallen = (d_kept.qpos[2] < config.fall_height) | (up_z < cos_tilt) | trunk_on_floor
+        up = trunk_up_row(d_kept.qpos[3:7])  # world z of the trunk's axes; [2]: the tilt's cosine
+        if box is not None:  # the box's lowest corner at or below the floor plane (z = 0), after the step
+            trunk_on_floor = trunk_on_floor | (lowest_corner(d_kept.qpos[2], up, *box) <= 0.0)
+        fallen = (d_kept.qpos[2] < config.fall_height) | (up[2] < cos_tilt) | trunk_on_floor
         fell_time = jnp.where(fallen & (state.fell_time < 0), n, state.fell_time)  # step index, -1: not yet
         diverged_time = jnp.where(~finite & (state.diverged_time < 0), n, state.diverged_time)
         power = jnp.sum(jnp.abs(tau * dtheta)) + jnp.sum(jnp.abs(force * dlength))  # W, both directions
@@ -523,15 +556,17 @@ def joint_inverse_inertia(model: mujoco.MjModel, body: Body, qpos: np.ndarray) -
     return inv[body.hip_dof], inv[body.knee_dof]
 
 
-@functools.lru_cache(maxsize=64)
-def _inverse_inertia(body: Body, values: tuple[tuple[str, float], ...]) -> tuple[float, float]:
+@functools.lru_cache(maxsize=256)
+def _inverse_inertia(body: Body, values: tuple[tuple[str, float], ...], knee: float) -> tuple[float, float]:
+    """Largest hip and knee (M^-1)_ii of a body variant in its start posture with every knee at length ``knee``."""
     from quadgait.body import variant_model
 
     model = variant_model(body, dict(values)) if values else body.mj_model
     key = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_KEY, "home")
-    qpos = model.key_qpos[key] if key >= 0 else model.qpos0
-    hip, knee = joint_inverse_inertia(model, body, qpos)
-    return float(np.max(hip)), float(np.max(knee))
+    qpos = np.array(model.key_qpos[key] if key >= 0 else model.qpos0)
+    qpos[body.knee_qpos] = knee
+    hip, knee_inv = joint_inverse_inertia(model, body, qpos)
+    return float(np.max(hip)), float(np.max(knee_inv))
 
 
 def check_pd_stability(params: Params, body: Body, config: SimConfig, body_values: dict | None = None) -> None:
@@ -540,34 +575,34 @@ def check_pd_stability(params: Params, body: Body, config: SimConfig, body_value
     The PD law (Eqs. 8-9) is evaluated at the start of a step and the physics integrates
     semi-implicit Euler, so a joint of inertia m under gains Kp, Kv at step h is stable
     only while a = h Kv / m < 2 and h^2 Kp / m + 2 a < 4 (the eigenvalues of one step of
-    m x'' = -Kp x - Kv x'). m is 1 / (M^-1)_ii at the start posture
-    (:func:`joint_inverse_inertia`), per body variant. Past the limit a set diverges within
+    m x'' = -Kp x - Kv x'). m is 1 / (M^-1)_ii (:func:`joint_inverse_inertia`) in the
+    start posture with the knees at the phase's target length l_d (the hip's inertia falls
+    with a shorter leg: 0.0085 kg m^2 at 0.13 m, 0.0049 at 0.057 m for the bundled body),
+    per body variant, each set against its own body. Past the limit a set diverges within
     a few steps; this check names the gain instead.
     """
     h = config.timestep(body)
-    if body_values:
-        names = sorted(body_values)
-        rows = {tuple((n, float(body_values[n][i])) for n in names) for i in range(len(body_values[names[0]]))}
-    else:
-        rows = {()}
-    for values in sorted(rows):
-        inv_hip, inv_knee = _inverse_inertia(body, values)
-        for joint, inv, unit in (("hip", inv_hip, "kg m^2"), ("knee", inv_knee, "kg")):
-            for phase, label in (("swing", "sw"), ("stance", "st")):
-                kv = np.asarray(getattr(params, f"{joint}_kd_{phase}"), np.float64)
-                kp = np.asarray(getattr(params, f"{joint}_kp_{phase}"), np.float64)
-                a = h * kv * inv
-                b = h * h * kp * inv
-                worst = int(np.argmax(np.maximum(a / 2, (b + 2 * a) / 4)))
-                aw, bw = np.ravel(a)[worst] if np.ndim(a) else a, np.ravel(b)[worst] if np.ndim(b) else b
-                if aw >= 2 or bw + 2 * aw >= 4:
-                    kv_w = float(np.ravel(kv)[worst] if np.ndim(kv) else kv)
-                    kp_w = float(np.ravel(kp)[worst] if np.ndim(kp) else kp)
-                    raise ParameterError(
-                        f"Kv_{joint}_{label}={kv_w:g}, Kp_{joint}_{label}={kp_w:g} are past the explicit PD limit "
-                        f"at dt={h:g} s: h*Kv/m={aw:.3g} (must be < 2) and h^2*Kp/m + 2*h*Kv/m={bw + 2 * aw:.3g} "
-                        f"(must be < 4), m={1 / inv:.3g} {unit}; lower the gains or dt"
-                    )
+    size = batch_size(params) or 1
+    names = sorted(body_values or {})
+    keys = [tuple((n, float(np.asarray(body_values[n])[i])) for n in names) for i in range(size)] if names else [()] * size
+    for phase, label in (("swing", "sw"), ("stance", "st")):
+        lengths = np.broadcast_to(np.asarray(getattr(params, f"knee_target_{phase}"), np.float64), (size,))
+        for joint, unit in (("hip", "kg m^2"), ("knee", "kg")):
+            kv = np.broadcast_to(np.asarray(getattr(params, f"{joint}_kd_{phase}"), np.float64), (size,))
+            kp = np.broadcast_to(np.asarray(getattr(params, f"{joint}_kp_{phase}"), np.float64), (size,))
+            inv = np.empty(size)
+            for i in range(size):
+                length = float(np.clip(lengths[i], 0.0, None))
+                inv[i] = _inverse_inertia(body, keys[i], round(length, 4))[0 if joint == "hip" else 1]
+            a, b = h * kv * inv, h * h * kp * inv
+            bad = np.nonzero((a >= 2) | (b + 2 * a >= 4))[0]
+            if bad.size:
+                i = int(bad[0])
+                raise ParameterError(
+                    f"Kv_{joint}_{label}={kv[i]:g}, Kp_{joint}_{label}={kp[i]:g} are past the explicit PD limit "
+                    f"at dt={h:g} s: h*Kv/m={a[i]:.3g} (must be < 2) and h^2*Kp/m + 2*h*Kv/m={b[i] + 2 * a[i]:.3g} "
+                    f"(must be < 4), m={1 / inv[i]:.3g} {unit} with l_d_{label}={lengths[i]:g} m; lower the gains or dt"
+                )
 
 
 @functools.lru_cache(maxsize=16)

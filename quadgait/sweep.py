@@ -36,9 +36,17 @@ import numpy as np
 
 from quadgait import devices
 from quadgait._version import __version__
-from quadgait.body import BODY_PARAMETERS, Body, default_body, load as load_body, variants
+from quadgait.body import BODY_PARAMETERS, Body, default_body, variants
+from quadgait.body import load as load_body
 from quadgait.errors import ParameterError, QuadgaitError
-from quadgait.params import PARAMETER_INFO, TABLE1, Params, broadcast, resolve_name, with_overrides
+from quadgait.params import (
+    PARAMETER_INFO,
+    TABLE1,
+    Params,
+    broadcast,
+    resolve_name,
+    with_overrides,
+)
 from quadgait.sim import SimConfig, simulate
 
 __all__ = [

@@ -6,7 +6,6 @@ import dataclasses
 
 import jax
 import jax.numpy as jnp
-import mujoco
 import numpy as np
 import pytest
 
@@ -73,9 +72,11 @@ def test_c_engine_set_numbers_do_not_depend_on_batch_or_threads(batch4_c):
     cfg = TINY_C.validate(body)
     p = P.broadcast(P.batch(SETS))
     home = np.broadcast_to(body.home_qpos, (4, body.home_qpos.shape[0]))
-    one_thread = mujoco_engine.run(body, cfg, p, np.asarray(SEEDS, np.uint32), {}, home, threads=1)
-    for f, a, b in zip(sim.Recording._fields, batch4_c.recording, one_thread[0]):
-        np.testing.assert_array_equal(a, b, err_msg=f)
+    for threads in (1, 3):  # one part, and three parts of 1, 1 and 2 sets on their own threads
+        split = mujoco_engine.run(body, cfg, p, np.asarray(SEEDS, np.uint32), {}, home, threads=threads)
+        for f, a, b in zip(sim.Recording._fields, batch4_c.recording, split[0]):
+            np.testing.assert_array_equal(a, b, err_msg=f"{f}, {threads} threads")
+        np.testing.assert_array_equal(batch4_c.work, split[3])
 
 
 def test_c_engine_flags_falls_and_keeps_a_nan_set_local(batch4_c):
@@ -96,10 +97,16 @@ def test_c_engine_flags_falls_and_keeps_a_nan_set_local(batch4_c):
 
 def test_c_engine_falls_agree_with_mjx(batch4, batch4_c):
     np.testing.assert_array_equal(batch4.fell, batch4_c.fell)
-    # Times are whole steps (step index x dt, no float32 sum).
-    t = batch4_c.fell_time[3] / 0.001
-    assert t == pytest.approx(round(t), abs=1e-9)
     assert batch4_c.fell_time[3] == pytest.approx(batch4.fell_time[3], abs=0.05)
+
+
+def test_event_times_are_whole_steps_in_both_engines():
+    """A set that is NaN from the start diverges at step 1 and its time is exactly 1 x dt (no float32 sum)."""
+    bad = P.broadcast(P.TABLE1).replace(s=np.asarray([np.nan], np.float32))
+    for engine in ("mjx", "mujoco"):
+        cfg = SimConfig(duration=0.05, record_window=0.01, engine=engine, dt=0.0007)
+        r = simulate(bad, config=cfg, validate=False)
+        assert r.diverged_time[0] == 0.0007, engine
 
 
 def test_c_engine_body_variants_one_model_per_set():
@@ -233,3 +240,70 @@ def test_exponential_euler_and_substeps_converge_to_the_fine_euler_network():
            {"euler": {}, "sub4": {"substeps": 4}, "exp": {"method": "exponential"}}.items()}
     assert err["sub4"] < err["euler"] / 2
     assert err["exp"] < err["euler"]
+
+
+def test_c_engine_records_qpos_for_rendering():
+    cfg = SimConfig(duration=0.5, record_window=0.5, record_interval=1 / 30, record_qpos=True, engine="mujoco")
+    r = simulate(P.TABLE1, seeds=0, config=cfg)
+    q = r.recording.qpos
+    assert q.shape == (1, r.recording.trunk_pos.shape[1], B.default_body().mj_model.nq)
+    np.testing.assert_array_equal(q[..., 0:3], r.recording.trunk_pos)
+    assert r.record_dt == pytest.approx(0.033)
+
+
+def test_pd_limit_checks_each_set_against_its_own_body_and_the_phase_s_leg_length():
+    body = B.default_body()
+    cfg = TINY_C.validate(body)
+    # The hip's inertia falls with a shorter leg: the same swing gain passes with l_d_sw = 0.13 m, not 0.057 m.
+    long_leg = P.broadcast(P.TABLE1.replace(Kv_hip_sw=12.0, l_d_sw=0.13))
+    sim.check_pd_stability(long_leg, body, cfg)
+    with pytest.raises(ParameterError, match="Kv_hip_sw=12.*l_d_sw=0.057"):
+        sim.check_pd_stability(P.broadcast(P.TABLE1.replace(Kv_hip_sw=12.0)), body, cfg)
+    # A light body with low gains next to a heavy one with high gains: each is stable on its own body.
+    heavy, light = {"shank_mass": 0.6}, {"shank_mass": 0.05}
+    params = P.batch([{"Kv_knee_st": 500.0}, {"Kv_knee_st": 20.0}])
+    values = {"shank_mass": np.asarray([heavy["shank_mass"], light["shank_mass"]])}
+    sim.check_pd_stability(params, body, cfg, values)
+    swapped = {"shank_mass": values["shank_mass"][::-1].copy()}
+    with pytest.raises(ParameterError, match="Kv_knee_st=500"):
+        sim.check_pd_stability(params, body, cfg, swapped)
+
+
+def test_a_gain_just_under_the_limit_stays_finite_and_one_past_it_diverges():
+    """The limit is where the explicit PD really goes unstable: 0.8x of it runs, 1.3x of it blows up."""
+    body = B.default_body()
+    inv_knee = sim._inverse_inertia(body, (), 0.13)[1]
+    limit = 2.0 / (0.001 * inv_knee)  # h Kv / m = 2 (Kp's share is small here)
+    cfg = dataclasses.replace(TINY_C, duration=0.5, record_window=0.1)
+    ok = simulate(P.TABLE1.replace(Kv_knee_st=0.8 * limit), config=cfg)
+    assert not ok.diverged[0]
+    bad = simulate(P.TABLE1.replace(Kv_knee_st=1.3 * limit), config=cfg, validate=False)
+    assert bad.diverged[0] or bad.fell[0]
+
+
+def test_exponential_euler_is_exact_for_a_constant_input():
+    """One uncoupled neuron with a constant input I: u(t) = I + (u0 - I) exp(-t / T_r), exactly, at any step."""
+    p = P.TABLE1.replace(alpha=0.0, beta=0.0, gamma=0.0, b=0.0)
+    state = cpg.CPGState(*(np.full((1, 4), v) for v in (-0.5, -0.5, 0.2, 0.2)))  # u < 0: y = 0, no self-input
+    feed = np.full((1, 4), -3.0)  # drive s + feed = 1.71 - 3 < 0: u stays negative
+    h, n = 0.01, 30
+    s = state
+    for _ in range(n):
+        s = cpg.integrate(s, p, feed, feed, h, method="exponential")
+    inp = 1.71 - 3.0
+    exact = inp + (-0.5 - inp) * np.exp(-n * h / 0.0473)
+    np.testing.assert_allclose(s.u_extensor, exact, rtol=1e-12)
+    np.testing.assert_allclose(s.v_extensor, 0.2 * np.exp(-n * h / 0.6), rtol=1e-12)
+
+
+def test_controller_jits_with_constant_parameters():
+    """A notebook user's jax.jit(controller.apply) with Table 1 as constants: the traced sensors make it JAX."""
+    ctl = make_controller(P.TABLE1)
+    state = ctl.init(jax.random.key(0))
+    sensors = Sensors(*(jnp.full(4, v, jnp.float32) for v in (0.1, 0.0, 0.13, 0.0, 5.0)))
+    nxt, cmd = jax.jit(ctl.apply, static_argnums=2)(state, sensors, 0.001)
+    ref_state, ref_cmd = make_controller(per_set(P.broadcast(P.TABLE1))).apply(
+        cpg.CPGState(*(np.asarray(x, np.float64)[None] for x in state)),
+        Sensors(*(np.asarray(x, np.float64)[None] for x in sensors)), 0.001)
+    np.testing.assert_allclose(np.asarray(cmd.hip_torque), ref_cmd.hip_torque[0], rtol=1e-5)
+    np.testing.assert_allclose(np.asarray(nxt.u_flexor), ref_state.u_flexor[0], rtol=1e-5, atol=1e-6)
