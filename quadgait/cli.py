@@ -280,11 +280,12 @@ def _sweep_plots(spec, table, out: Path) -> list[Path]:
 @click.option("--out", "out_dir", default="quadgait-demo", show_default=True, metavar="DIR",
               help="Output directory.")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
-def demo(out_dir, quiet) -> None:
+@click.option("--engine", type=click.Choice(ENGINE_CHOICES), default="mjx", show_default=True, help=ENGINE_HELP)
+def demo(out_dir, quiet, engine) -> None:
     """A small default sweep (k2 x theta_d.st, 209 sets) with its heatmap, into ./quadgait-demo/."""
     from quadgait.sweep import DEMO_SWEEP
 
-    spec = _sweep_spec((), (), None, str(DEMO_SWEEP), None, {})
+    spec = _sweep_spec((), (), None, str(DEMO_SWEEP), None, {"engine": engine})
     _run_sweep_cli(spec, Path(out_dir), overwrite=False, plot=True, quiet=quiet)
 
 
