@@ -253,6 +253,10 @@ def _run_sweep_cli(spec, out: Path, *, overwrite: bool, plot: bool, quiet: bool,
         click.echo(f"sweep: nothing to run: all {report.n_sets} sets are in {out} "
                    f"(0 chunk(s) run, {report.chunks_skipped} resumed)")
     click.echo("gaits: " + ", ".join(f"{g} {n}" for g, n in counts.items()))
+    if "cpg_gait" in table:
+        neural = table["cpg_gait"].value_counts()
+        click.echo("CPG gaits (from the CPG's stance phases): " + ", ".join(f"{g} {n}" for g, n in neural.items())
+                   + f"; the two agree for {int(table['gaits_agree'].sum())} of {len(table)}")
     click.echo(f"table: {out} ({len(table)} rows; pandas.read_parquet('{out}'))")
     if plot:
         for path in _sweep_plots(spec, table, out):
@@ -504,7 +508,10 @@ def _human(row: dict[str, Any], overrides: dict[str, float], config) -> str:
     lines = [
         f"quadgait {__version__}: {setting}; seed {row['seed']}, start {config.start}, engine {config.engine}; "
         f"{config.duration:g} s simulated, last {config.record_window:g} s analysed",
-        f"gait      {row['gait']}",
+        f"gait      {row['gait']} (footfalls); CPG {row['cpg_gait']} (its stance phases"
+        + ("" if row.get("cpg_phase") is None or row["cpg_phase"][0] is None else
+           ": " + " ".join(f"{_fmt(_circular(v))}" for v in row["cpg_phase"]))
+        + ")",
         f"speed     {_fmt(row['speed_mps'])} m/s   Froude {_fmt(row.get('froude'))}   "
         f"stride {_fmt(row.get('stride_period'), '.3f')} s ({row.get('n_strides', 0)} strides)",
         "          " + "  ".join(f"{leg:>5}" for leg in LEG_NAMES),

@@ -307,3 +307,40 @@ def test_controller_jits_with_constant_parameters():
         Sensors(*(np.asarray(x, np.float64)[None] for x in sensors)), 0.001)
     np.testing.assert_allclose(np.asarray(cmd.hip_torque), ref_cmd.hip_torque[0], rtol=1e-5)
     np.testing.assert_allclose(np.asarray(nxt.u_flexor), ref_state.u_flexor[0], rtol=1e-5, atol=1e-6)
+
+
+def test_the_neural_gait_is_reported_beside_the_footfall_gait(batch4):
+    """cpg_gait names the CPG's own stance phases (~swing) with the same rules; fell sets are fell in both."""
+    from quadgait.summary import analyze_cpg, summarize, to_frame
+
+    body = B.default_body()
+    neural = analyze_cpg(batch4)
+    assert neural.gait[0] == "trot" and neural.gait[3] == "fell"
+    # A CPG in the textbook trot: LF with RH, LH with RF, half a stride apart.
+    np.testing.assert_allclose(neural.phase[0, 1:], [0.5, 0.5, 0.0], atol=0.06)
+    rows = summarize(batch4, body)
+    assert rows[0]["cpg_gait"] == "trot" and rows[0]["gaits_agree"] is True
+    frame = to_frame(batch4, body)
+    for col in ("cpg_gait", "gaits_agree", "cpg_phase_LH", "cpg_phase_RF", "cpg_phase_RH", "cpg_phase_spread"):
+        assert col in frame.columns, col
+    assert list(frame.gaits_agree) == [g == c for g, c in zip(frame.gait, frame.cpg_gait)]
+
+
+def test_cpg_gait_of_a_synthetic_canter_pattern():
+    """CPG stance phases of a canter (LF 0, LH 0.6, RF 0.6, RH 0.15 of a 0.3 s stride: the diagonal LH-RF together)
+    get the canter name that the footfall rules give the same pattern as contacts."""
+    from quadgait.summary import analyze_cpg
+
+    dt, period, T = 0.002, 0.3, 1500
+    t = np.arange(T) * dt
+    phase = np.asarray([0.0, 0.6, 0.6, 0.15])
+    stance = ((t[:, None] / period - phase[None, :]) % 1.0) < 0.5
+
+    class _R:  # the fields analyze_cpg reads
+        recording = type("Rec", (), {"swing": ~stance[None]})()
+        record_dt = dt
+        fell = np.zeros(1, bool)
+        diverged = np.zeros(1, bool)
+
+    name = analyze_cpg(_R()).gait[0]
+    assert name.startswith("canter_") and name == gait.analyze(stance, dt).gait[0]
