@@ -31,14 +31,14 @@ from quadgait.cache import enable_compilation_cache
 
 enable_compilation_cache()
 
+import reference_check  # noqa: E402  (beside this script: the reference sweep)
 from quadgait import body as body_mod  # noqa: E402
 from quadgait import params as P  # noqa: E402
-from quadgait import sweep as sw  # noqa: E402
 from quadgait.params import take  # noqa: E402
 from quadgait.sim import SimConfig, simulate  # noqa: E402
 from quadgait.summary import to_frame  # noqa: E402
 
-DURATION, WINDOW = 8.0, 4.0
+DURATION, WINDOW = reference_check.DURATION, reference_check.WINDOW
 # name -> (SimConfig overrides, batches of)
 RUNS = {
     "mjx": ({"engine": "mjx"}, None),
@@ -64,14 +64,8 @@ CANTER_K2 = (0.0, 0.06, 0.08)
 
 
 def reference_sets(replicates: int):
-    """(cells table, Params [N], seeds [N]): the reference sweep, then the canter cells."""
-    spec = sw.SweepSpec(
-        axes=(sw.parse_axis("speed=0.3:1.8:10"), sw.parse_axis("k2=0,0.04,0.08")),
-        replicates=replicates, duration=DURATION, window=WINDOW, seed=7,
-    )
-    sets = sw.design(spec)
-    spec = sw.SweepSpec(**{**spec.__dict__, "chunk": len(sets)})
-    params, seeds, _ = sw._chunk_inputs(spec, sets, spec.body())
+    """(cells table, Params [N], seeds [N]): the reference sweep of reference_check.py, then the canter cells."""
+    sets, params, seeds = reference_check.reference_sets(replicates)
     cells = pd.DataFrame({"cell": [f"v{v:.2f}_k{k:.2f}" for v, k in zip(sets.speed_command, sets.load_feedback_gain)]})
     canter = [{**CANTER, "k2": k} for k in CANTER_K2 for _ in range(replicates)]
     c_params = P.batch(canter)

@@ -230,7 +230,7 @@ def _best_time(call: Callable[[], Any], min_total: float = 1.0, max_calls: int =
     return best, calls
 
 
-class _Fused:
+class _ClosedLoop:
     """The closed loop of one engine at one batch size, via ``simulate``: warmed by a first call, then timed.
 
     The engine is ``config.engine``: the fused MJX rollout (``"mjx"``) or the MuJoCo C
@@ -414,7 +414,7 @@ def _child(spec: dict[str, Any]) -> dict[str, Any]:
         return simulate(params, seeds=seeds, body=body, config=config)
 
     if spec["mode"] == "memory":
-        job = _Fused(body, config, spec["batch"])
+        job = _ClosedLoop(body, config, spec["batch"])
         out["compile_s"] = job.compile()
         out["rss_after_compile_kb"] = _status_kb("VmRSS")
         out["trimmed"] = _malloc_trim()
@@ -633,7 +633,7 @@ def run_benchmark(
         full_config = dataclasses.replace(config, solver_tolerance=0.0)  # no step stops on convergence
         for b in batches if want_mjx else ():
             t0 = time.perf_counter()
-            fused_job, physics_job = _Fused(body, config, b), _Physics(body, config, b, total_steps, controls)
+            fused_job, physics_job = _ClosedLoop(body, config, b), _Physics(body, config, b, total_steps, controls)
             full_job = _Physics(body, full_config, b, total_steps, controls)
             fused_compile, physics_compile = fused_job.compile(), physics_job.compile()
             full_job.compile()
@@ -666,7 +666,7 @@ def run_benchmark(
         paired: dict[int, list[float]] = {}  # closed loop / replay of each round, measured seconds apart
         c_config = dataclasses.replace(config, engine="mujoco")
         for b in sorted(set(rollout_batches) | (set(batches) if want_c else set())):
-            job = _Fused(body, c_config, b) if want_c else None
+            job = _ClosedLoop(body, c_config, b) if want_c else None
             if job is not None:
                 job.compile()  # the first call: sensor model, thread pool, code paths
             for _ in range(REPLAY_ROUNDS if b in rollout_batches else 1):

@@ -106,7 +106,7 @@ def _models(body: Body, config: Any, body_values: dict[str, np.ndarray], size: i
     for i in range(size):
         key = tuple(float(body_values[n][i]) for n in names)
         if key not in built:
-            m = variant_model(body, dict(zip(names, key)), model=base) if names else _copy(base)
+            m = variant_model(body, dict(zip(names, key)), model=base)  # a copy (the body itself: no values)
             _configure(m, config)
             _check_warmstart_recovery(m, config)
             built[key] = m
@@ -126,23 +126,12 @@ def _check_warmstart_recovery(m: mujoco.MjModel, config: Any) -> None:
         )
 
 
-def _copy(m: mujoco.MjModel) -> mujoco.MjModel:
-    import copy
-
-    return copy.copy(m)
-
-
 def _configure(m: mujoco.MjModel, config: Any) -> None:
-    """SimConfig's solver settings and time step, as ``quadgait.sim._configured_model`` does for MJX."""
-    if config.solver_iterations is not None:
-        m.opt.iterations = config.solver_iterations
-    if config.ls_iterations is not None:
-        m.opt.ls_iterations = config.ls_iterations
-    if config.solver_tolerance is not None:
-        m.opt.tolerance = config.solver_tolerance
-        m.opt.ls_tolerance = config.solver_tolerance
-    if config.dt is not None:
-        m.opt.timestep = config.dt
+    """SimConfig's solver settings and time step (:func:`quadgait.sim.solver_options`, as for MJX); auto-reset off."""
+    from quadgait.sim import solver_options
+
+    for name, value in solver_options(config).items():
+        setattr(m.opt, name, value)
     m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_AUTORESET
 
 

@@ -286,18 +286,26 @@ def foot_loads(body: Body, data: Any) -> tuple[jax.Array, jax.Array]:
     return feet, trunk
 
 
-def _configured_model(body: Body, config: SimConfig, model: Any) -> Any:
-    opt = model.opt
+def solver_options(config: SimConfig) -> dict[str, Any]:
+    """The model options a config overrides (``opt`` field -> value): the same for both engines."""
     changes: dict[str, Any] = {}
     if config.solver_iterations is not None:
         changes["iterations"] = config.solver_iterations
     if config.ls_iterations is not None:
         changes["ls_iterations"] = config.ls_iterations
     if config.solver_tolerance is not None:
-        changes["tolerance"] = jnp.asarray(config.solver_tolerance, opt.tolerance.dtype)
-        changes["ls_tolerance"] = jnp.asarray(config.solver_tolerance, opt.ls_tolerance.dtype)
+        changes["tolerance"] = changes["ls_tolerance"] = float(config.solver_tolerance)
     if config.dt is not None:
-        changes["timestep"] = jnp.asarray(config.dt, opt.timestep.dtype)
+        changes["timestep"] = float(config.dt)
+    return changes
+
+
+def _configured_model(body: Body, config: SimConfig, model: Any) -> Any:
+    opt = model.opt
+    changes = {
+        k: jnp.asarray(v, getattr(opt, k).dtype) if isinstance(v, float) else v
+        for k, v in solver_options(config).items()
+    }
     return model.replace(opt=opt.replace(**changes)) if changes else model
 
 
@@ -323,14 +331,20 @@ def _placer(first: np.ndarray, second: np.ndarray, size: int):
     return lambda a, b: jnp.concatenate([a, b, jnp.zeros(1, a.dtype)])[fixed]
 
 
-def trunk_box(body: Body) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
-    """(position [3], rotation [3, 3], half sizes [3]) of the trunk's box geom in the trunk frame; None if not a box."""
+def trunk_box(body: Body) -> tuple[np.ndarray | None, np.ndarray | None, np.ndarray] | None:
+    """(position [3], rotation [3, 3], half sizes [3]) of the trunk's box geom in the trunk frame; None if not a box.
+
+    Position None: at the trunk frame's origin; rotation None: aligned with it (the bundled body).
+    """
     m, g = body.mj_model, body.trunk_geom
     if m.geom_type[g] != mujoco.mjtGeom.mjGEOM_BOX:
         return None
     rot = np.zeros(9)
     mujoco.mju_quat2Mat(rot, np.asarray(m.geom_quat[g], np.float64))
-    return np.asarray(m.geom_pos[g], np.float64), rot.reshape(3, 3), np.asarray(m.geom_size[g], np.float64)
+    rot = rot.reshape(3, 3)
+    pos = np.asarray(m.geom_pos[g], np.float64)
+    return (pos if np.any(pos != 0) else None, None if np.array_equal(rot, np.eye(3)) else rot,
+            np.asarray(m.geom_size[g], np.float64))
 
 
 def trunk_up_row(quat: Any) -> tuple[Any, Any, Any]:
@@ -342,7 +356,7 @@ def trunk_up_row(quat: Any) -> tuple[Any, Any, Any]:
     return 2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)
 
 
-def lowest_corner(height: Any, up: tuple, pos: np.ndarray, rot: np.ndarray, half: np.ndarray) -> Any:
+def lowest_corner(height: Any, up: tuple, pos: np.ndarray | None, rot: np.ndarray | None, half: np.ndarray) -> Any:
     """World z of the trunk box's lowest corner: the centre's height less sum_k |z of box axis k| x half_k.
 
     ``height`` is the trunk frame's z (qpos[2]), ``up`` :func:`trunk_up_row`, the box from
@@ -351,10 +365,10 @@ def lowest_corner(height: Any, up: tuple, pos: np.ndarray, rot: np.ndarray, half
     """
     xp = cpg.namespace(height, up)
     r0, r1, r2 = up
-    centre = height + (r0 * pos[0] + r1 * pos[1] + r2 * pos[2] if np.any(pos != 0) else 0.0)
+    centre = height if pos is None else height + r0 * pos[0] + r1 * pos[1] + r2 * pos[2]
     drop = 0.0
     for k in range(3):
-        axis_z = r0 * rot[0, k] + r1 * rot[1, k] + r2 * rot[2, k] if not np.array_equal(rot, np.eye(3)) else up[k]
+        axis_z = up[k] if rot is None else r0 * rot[0, k] + r1 * rot[1, k] + r2 * rot[2, k]
         drop = drop + xp.abs(axis_z) * half[k]
     return centre - drop
 
@@ -587,13 +601,13 @@ def check_pd_stability(params: Params, body: Body, config: SimConfig, body_value
     keys = [tuple((n, float(np.asarray(body_values[n])[i])) for n in names) for i in range(size)] if names else [()] * size
     for phase, label in (("swing", "sw"), ("stance", "st")):
         lengths = np.broadcast_to(np.asarray(getattr(params, f"knee_target_{phase}"), np.float64), (size,))
-        for joint, unit in (("hip", "kg m^2"), ("knee", "kg")):
+        # (hip, knee) inverse inertia of each set in this phase's posture, [B, 2]
+        inverse = np.asarray([_inverse_inertia(body, keys[i], round(max(float(lengths[i]), 0.0), 4))
+                              for i in range(size)])
+        for column, joint, unit in ((0, "hip", "kg m^2"), (1, "knee", "kg")):
             kv = np.broadcast_to(np.asarray(getattr(params, f"{joint}_kd_{phase}"), np.float64), (size,))
             kp = np.broadcast_to(np.asarray(getattr(params, f"{joint}_kp_{phase}"), np.float64), (size,))
-            inv = np.empty(size)
-            for i in range(size):
-                length = float(np.clip(lengths[i], 0.0, None))
-                inv[i] = _inverse_inertia(body, keys[i], round(length, 4))[0 if joint == "hip" else 1]
+            inv = inverse[:, column]
             a, b = h * kv * inv, h * h * kp * inv
             bad = np.nonzero((a >= 2) | (b + 2 * a >= 4))[0]
             if bad.size:
