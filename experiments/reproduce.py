@@ -76,12 +76,12 @@ def fig_profiles(table: pd.DataFrame, docs: Path) -> None:
     for k2, name in ((K2_PAPER, "a_gait_vs_speed_k2_0.08"), (0.0, "b_gait_vs_speed_k2_0")):
         sub = table[np.isclose(table["load_feedback_gain"], k2)]
         heatmap.profile(sub, "speed_command", path=docs / f"reproduce_{name}.png",
-                        title=f"gait and speed along the speed schedule, k2 = {k2:g}")
+                        title=f"footfall gait and speed along the speed schedule, k2 = {k2:g}")
 
 
 def fig_heatmap(table: pd.DataFrame, docs: Path) -> None:
     heatmap.heatmap(table, "speed_command", "k2", path=docs / "reproduce_c_heatmap_speed_k2.png",
-                    title="gait over speed command x loading feedback gain")
+                    title="footfall gait over speed command x loading feedback gain")
 
 
 def tilt_analysis(table: pd.DataFrame, docs: Path) -> pd.DataFrame:

@@ -45,7 +45,7 @@ def knot_search(target: float, previous: dict[str, float], faster: bool, args, w
         lo, hi = sorted((previous[name], limit))
         vary.append(se.Vary(name, "model", lo, hi))
     spec = se.SearchSpec(
-        vary=tuple(vary), objective="speed+regular", target=target, generations=args.generations,
+        vary=tuple(vary), objective="speed+regular", gait_source="footfall", target=target, generations=args.generations,
         population=args.population, seeds=2, seed=int(target * 100), duration=args.duration,
         window=args.duration / 2, start_values=tuple(previous.items()),
     )
@@ -92,8 +92,8 @@ def main() -> None:
     doc = schedule.to_toml()
     header = (
         "# quadgait speed schedule: command speed (m/s) -> the seven speed parameters of seed section 4.\n"
-        "# Written by experiments/speed_schedule.py (CMA-ES per knot, objective speed+regular, worst of 2\n"
-        "# starts, k2 = 0.08, each parameter moving only in its seed direction from the previous knot).\n"
+        "# Written by experiments/speed_schedule.py (CMA-ES per knot, objective speed+regular on the footfall\n"
+        "# gait, worst of 2 starts, k2 = 0.08, each parameter moving only in its seed direction from the previous knot).\n"
         "# measured_speed: mean forward speed over 4 random starts, 10 s (last 5 s), at that knot.\n"
         "# Names are the readable field names; symbols: "
         + ", ".join(f"{n} = {PARAMETER_INFO[n].symbol}" for n in SPEED_PARAMETERS) + "\n"

@@ -1,1 +1,1 @@
-__version__ = "0.2.0"  # 0.2: the MuJoCo C engine, exponential-Euler CPG, speed along the heading (outputs of 0.1 do not resume)
+__version__ = "0.3.0"  # 0.3: footfalls read against the CPG (gait_quality), the neural gait (cpg_*); 0.2: the MuJoCo C engine (outputs of older versions do not resume)

@@ -20,6 +20,9 @@ LEG_NAMES = ("LF", "LH", "RF", "RH")
 ENGINE_CHOICES = ("mjx", "mujoco")
 ENGINE_HELP = ("Physics engine: mjx (MuJoCo MJX, JAX float32, fused and vmapped; fastest on a GPU) or mujoco "
                "(MuJoCo C float64 in parallel threads; faster on a CPU).")
+GAIT_SOURCE_CHOICES = ("footfall", "cpg")  # = quadgait.heatmap.GAIT_SOURCES (a test keeps them equal)
+GAIT_SOURCE_HELP = ("Which gait colours the plot: footfall (from the foot contacts) or cpg (the CPG's own stance "
+                    "phases, the neural gait).")
 
 
 def _fail(message: str) -> None:
@@ -79,7 +82,8 @@ def _config(duration: float, window: float | None, **settings: Any):
               help="Speed schedule for --speed [assets/speed_schedule.toml].")
 @click.option("--engine", type=click.Choice(ENGINE_CHOICES), default="mjx", show_default=True, help=ENGINE_HELP)
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
-@click.option("--plot", "plot_file", metavar="FILE.png", default=None, help="Write the gait diagram.")
+@click.option("--plot", "plot_file", metavar="FILE.png", default=None,
+              help="Write the gait diagram (footfalls over the CPG's stance phases).")
 def run(assignments, params_file, duration, window, seed, start, dt, load_signal, model_file, speed_command,
         schedule_file, engine, as_json, plot_file) -> None:
     """Simulate one parameter set (Table 1 by default) and report its gait."""
@@ -114,7 +118,7 @@ def run(assignments, params_file, duration, window, seed, start, dt, load_signal
 
         rec = rollout.recording
         plot.gait_diagram(rec.contact[0], rollout.record_dt, analysis_row=_analysis_row(row),
-                          path=plot_file, t0=rollout.record_start)
+                          path=plot_file, t0=rollout.record_start, swing=rec.swing[0])
         row["plot"] = plot_file
     if as_json:
         click.echo(json.dumps(row))
@@ -257,6 +261,9 @@ def _run_sweep_cli(spec, out: Path, *, overwrite: bool, plot: bool, quiet: bool,
         neural = table["cpg_gait"].value_counts()
         click.echo("CPG gaits (from the CPG's stance phases): " + ", ".join(f"{g} {n}" for g, n in neural.items())
                    + f"; the two agree for {int(table['gaits_agree'].sum())} of {len(table)}")
+    if "gait_quality" in table:
+        quality = table.loc[table["gait_quality"] != "", "gait_quality"].value_counts()
+        click.echo("footfall quality: " + ", ".join(f"{q} {n}" for q, n in quality.items()))
     click.echo(f"table: {out} ({len(table)} rows; pandas.read_parquet('{out}'))")
     if plot:
         for path in _sweep_plots(spec, table, out):
@@ -274,9 +281,11 @@ def _sweep_plots(spec, table, out: Path) -> list[Path]:
         heatmap.profile(table, varied[0], path=written[-1])
     elif len(varied) >= 2:
         x, y = varied[0], varied[1]
-        written.append(out / PLOTS / f"heatmap_{x}_{y}.png")
         facet = varied[2] if len(varied) == 3 else None
-        heatmap.heatmap(table, x, y, facet=facet, path=written[-1])
+        for source in GAIT_SOURCE_CHOICES if "cpg_gait" in table else ("footfall",):
+            suffix = "" if source == "footfall" else f"_{source}"
+            written.append(out / PLOTS / f"heatmap_{x}_{y}{suffix}.png")
+            heatmap.heatmap(table, x, y, facet=facet, path=written[-1], gait_source=source)
     return written
 
 
@@ -300,6 +309,8 @@ def demo(out_dir, quiet, engine) -> None:
               help="What to minimise: speed, gait, cot, max_speed, regular, or a sum such as speed+regular "
                    "or speed:1.5+gait:trot.")
 @click.option("--target", default=None, help="Speed in m/s (speed, cot) or a gait name (gait).")
+@click.option("--gait-source", type=click.Choice(GAIT_SOURCE_CHOICES), default="footfall", show_default=True,
+              help="Which gait the objective reads: footfall or cpg (the neural gait).")
 @click.option("--generations", type=int, default=10, show_default=True)
 @click.option("--population", type=int, default=12, show_default=True)
 @click.option("--seeds", type=int, default=1, show_default=True, help="CPG starts per candidate.")
@@ -319,7 +330,7 @@ def demo(out_dir, quiet, engine) -> None:
 @click.option("--out", "out_dir", required=True, metavar="DIR", help="Output directory.")
 @click.option("--overwrite", is_flag=True, help="Replace a different search in --out.")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
-def search(vary_texts, objective, target, generations, population, seeds, aggregate, seed, sigma, assignments,
+def search(vary_texts, objective, target, gait_source, generations, population, seeds, aggregate, seed, sigma, assignments,
            params_file, duration, window, start, load_signal, model_file, engine, out_dir, overwrite, quiet) -> None:
     """CMA-ES search over parameters; the best set is written to OUT/best.toml."""
     from tqdm import tqdm
@@ -335,7 +346,7 @@ def search(vary_texts, objective, target, generations, population, seeds, aggreg
         window = _default_window(duration)
     spec = se.SearchSpec(
         vary=tuple(se.parse_vary(t) for t in vary_texts), objective=objective, target=target,
-        aggregate=aggregate, generations=generations, population=population, seeds=seeds, seed=seed,
+        gait_source=gait_source, aggregate=aggregate, generations=generations, population=population, seeds=seeds, seed=seed,
         sigma=sigma, overrides=tuple(sorted(model_over.items())), body_overrides=tuple(sorted(body_over.items())),
         duration=duration, window=window, start=start, load_signal=load_signal, model=model_file, engine=engine,
     ).validate()
@@ -386,7 +397,9 @@ def plot() -> None:
 @click.option("--facet", default=None, help="One panel per value of this column.")
 @click.option("--select", "selects", multiple=True, metavar="NAME=VALUE", help="Keep the nearest value of a column.")
 @click.option("--output", "output", default=None, metavar="FILE.png", help="Picture file [OUT/_plots/heatmap_X_Y.png].")
-def plot_heatmap(out_dir, x, y, facet, selects, output) -> None:
+@click.option("--gait-source", type=click.Choice(GAIT_SOURCE_CHOICES), default="footfall", show_default=True,
+              help=GAIT_SOURCE_HELP)
+def plot_heatmap(out_dir, x, y, facet, selects, output, gait_source) -> None:
     """Gait-phase heatmap of a sweep: colour = gait, contours = speed."""
     from quadgait import heatmap
     from quadgait import sweep as sw
@@ -398,8 +411,9 @@ def plot_heatmap(out_dir, x, y, facet, selects, output) -> None:
         from quadgait.params import parse_value
 
         select[name.strip()] = parse_value(name.strip(), value.strip())
-    path = Path(output) if output else Path(out_dir) / sw.PLOTS / f"heatmap_{x}_{y}.png"
-    heatmap.heatmap(table, x, y, facet=facet, select=select or None, path=path)
+    suffix = "" if gait_source == "footfall" else f"_{gait_source}"
+    path = Path(output) if output else Path(out_dir) / sw.PLOTS / f"heatmap_{x}_{y}{suffix}.png"
+    heatmap.heatmap(table, x, y, facet=facet, select=select or None, path=path, gait_source=gait_source)
     click.echo(f"plot: {path}")
 
 
@@ -407,14 +421,17 @@ def plot_heatmap(out_dir, x, y, facet, selects, output) -> None:
 @click.argument("out_dir", metavar="OUT")
 @click.option("--x", "x", required=True, help="Column along the axis.")
 @click.option("--output", "output", default=None, metavar="FILE.png")
-def plot_profile(out_dir, x, output) -> None:
+@click.option("--gait-source", type=click.Choice(GAIT_SOURCE_CHOICES), default="footfall", show_default=True,
+              help=GAIT_SOURCE_HELP)
+def plot_profile(out_dir, x, output, gait_source) -> None:
     """Gait and speed along one axis of a sweep."""
     from quadgait import heatmap
     from quadgait import sweep as sw
 
     table = sw.load(out_dir)
-    path = Path(output) if output else Path(out_dir) / sw.PLOTS / f"profile_{x}.png"
-    heatmap.profile(table, x, path=path)
+    suffix = "" if gait_source == "footfall" else f"_{gait_source}"
+    path = Path(output) if output else Path(out_dir) / sw.PLOTS / f"profile_{x}{suffix}.png"
+    heatmap.profile(table, x, path=path, gait_source=gait_source)
     click.echo(f"plot: {path}")
 
 
@@ -491,6 +508,13 @@ def _fmt(value: Any, spec: str = ".2f") -> str:
     return "n/a" if value is None else format(value, spec)
 
 
+def _phases(values: Any) -> str:
+    """': 0.00 0.50 0.50 0.00', or '' when there are none."""
+    if values is None or values[0] is None:
+        return ""
+    return ": " + " ".join(_fmt(_circular(v)) for v in values)
+
+
 def _circular(phase: float | None) -> float | None:
     """A phase in [0, 1) as printed with 2 decimals: 0.998 shows as 0.00, not 1.00 (the same footfall)."""
     return None if phase is None else round(phase, 2) % 1.0
@@ -508,10 +532,10 @@ def _human(row: dict[str, Any], overrides: dict[str, float], config) -> str:
     lines = [
         f"quadgait {__version__}: {setting}; seed {row['seed']}, start {config.start}, engine {config.engine}; "
         f"{config.duration:g} s simulated, last {config.record_window:g} s analysed",
-        f"gait      {row['gait']} (footfalls); CPG {row['cpg_gait']} (its stance phases"
-        + ("" if row.get("cpg_phase") is None or row["cpg_phase"][0] is None else
-           ": " + " ".join(f"{_fmt(_circular(v))}" for v in row["cpg_phase"]))
-        + ")",
+        f"gait      {row['gait']} (footfalls, {row['gait_quality'] or 'n/a'}); CPG {row['cpg_gait']} "
+        f"(its stance phases{_phases(row.get('cpg_phase'))})",
+        f"contacts  scuffs {_fmt(row.get('scuff_rate'))} per swing, stutters {_fmt(row.get('stutter_rate'))} "
+        f"per stance, flight {_fmt(row.get('flight'))} of the stride",
         f"speed     {_fmt(row['speed_mps'])} m/s   Froude {_fmt(row.get('froude'))}   "
         f"stride {_fmt(row.get('stride_period'), '.3f')} s ({row.get('n_strides', 0)} strides)",
         "          " + "  ".join(f"{leg:>5}" for leg in LEG_NAMES),

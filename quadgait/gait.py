@@ -67,6 +67,37 @@ Method (see DESIGN.md, "Gaits: how they are named")
      lags are then short: the gallops). Alternating sequences that are not symmetric,
      and consecutive ones whose pairs are both symmetric, are left ``irregular``.
 
+The neural gait and contact quality (when the CPG's swing phases are given)
+----------------------------------------------------------------------------
+``analyze(..., swing=Recording.swing)`` reads the footfalls against the CPG's rhythm
+(docs/gait_analysis.md gives the data behind each rule and threshold):
+
+a. The CPG's stance phases (``~swing``) are debounced like the contacts (step 1): its
+   swing flag flickers for 2-6 ms around some switches.
+b. Scuff: a debounced contact lying wholly inside one CPG swing; it becomes swing.
+   Stutter: a gap lying wholly inside one CPG stance (the foot lifts and lands again
+   while its CPG stays in stance); it is filled, so the stance is one footfall. Runs cut
+   by the recording's ends are neither. Then ``MIN_STANCE_S`` applies as in step 1.
+   ``scuff_rate`` = scuffs per whole CPG swing, ``stutter_rate`` = stutters per whole
+   CPG stance (all four legs).
+c. ``cpg_gait``: steps 2-5 applied to the CPG's stance phases (stance onset = the CPG's
+   touchdown), with the same thresholds; ``cpg_phase``, ``cpg_phase_spread``,
+   ``cpg_duty``, ``cpg_stride_period`` as for the footfalls.
+d. Locked footfalls: where the CPG's own pattern is named (not irregular, standing or
+   fell), the footfall gait is named from its mean phases up to a phase spread of
+   ``LOCKED_SPREAD_MAX`` (instead of ``PHASE_SPREAD_MAX``): the scatter is then in how
+   long each foot takes to land after its CPG's stance begins, around a neural pattern
+   that holds. Missed or extra footfalls and too few strides still make it irregular.
+e. ``gait_quality``: ``clean``, or the raised flags joined by ``+``: ``scuffing``
+   (``scuff_rate >= QUALITY_RATE``), ``stuttering`` (``stutter_rate >= QUALITY_RATE``),
+   ``jittering`` (named by rule d only); "" for fell sets or without the CPG's phases.
+   ``gaits_agree``: ``gait == cpg_gait``. So ``irregular`` with a named ``cpg_gait``
+   means a clean neural rhythm the feet do not follow; ``irregular`` in both, no rhythm.
+
+``flight``: the fraction of the LF strides' span (the whole recording without strides)
+with no foot on the ground (the footfalls of step 1, or b). Slip is not measured: the
+recording holds no foot positions.
+
 Trunk metrics (NaN when no trunk is given)
 ------------------------------------------
 - ``speed``: distance along the trunk's heading over the whole recording / its duration
@@ -84,12 +115,13 @@ Trunk metrics (NaN when no trunk is given)
 - ``load_mean`` [B, 4] (only with ``loads``): mean normal force of each leg while it is
   in contact (N).
 
-Speed (measured on the 2-core development machine, NumPy 2.4): analysing 10,000 sets of
-5 s at 2 ms (contacts [10000, 2500, 4], bool) takes about 0.7 s for jittered trots,
-1.4 s for a mix of all 13 named patterns with 3 % of the samples flipped (chatter), and
-3.7 s for white-noise contacts (the worst case: a run every other sample); with trunk
-positions and quaternions (float32) as well, about 2 s. Timed by running
-``python tests/test_gait.py``. Sets are processed in blocks of ``BLOCK_SAMPLES``.
+Speed: the signals are handled as runs (start, length, value), not sample by sample,
+after one pass over the samples. On the 2-core development machine (NumPy 2.4),
+10,000 sets of 3 s at 2 ms (contacts [10000, 1500, 4], tiled from the demo sweep) took
+0.95 s before the CPG was read (quadgait 0.2), 0.54 s now from the contacts alone and
+1.03 s with the CPG's phases (1.08x the 0.2 time); with trunk and loads as well, 4.0 s
+then and 3.9 s now with the CPG. ``python tests/test_gait.py`` times the synthetic
+case. Sets are processed in blocks of ``BLOCK_SAMPLES``.
 """
 from __future__ import annotations
 
@@ -109,12 +141,15 @@ TILT_NAMES = ("level", "up", "down")
 
 # --- thresholds -----------------------------------------------------------------
 # Contact/gap runs shorter than this are chatter: MuJoCo touchdown bounces last a few
-# ms, while the shortest stances seen in this model are ~36 ms (DESIGN.md).
+# ms, while the shortest stances seen in this model are ~36 ms (DESIGN.md). Applied to the
+# CPG's phases too, whose flicker (2-10 ms) it separates from their real phases (>= 12 ms
+# for all but 41 of 127,291); +/-50 % changes no name (docs/gait_analysis.md).
 DEBOUNCE_S = 0.012
 # Contacts shorter than this (after debouncing) are toe scuffs in mid-swing, not
 # footfalls: scuffs last < 30 ms in this model, real stances >= 60 ms even at a 0.2 s
 # stride with duty 0.3. On a 77-set k2 x theta_d.st sweep, counting scuffs left 43 sets
-# irregular (extra footfalls); dropping contacts < 30 ms left 22.
+# irregular (extra footfalls); dropping contacts < 30 ms left 22. With the CPG's phases,
+# stutters are joined first; +/-50 % then changes at most 1 name (docs/gait_analysis.md).
 MIN_STANCE_S = 0.030
 # Two legs land "together" when their phases differ by less than this (DESIGN.md).
 TOGETHER = 0.10
@@ -129,6 +164,17 @@ MIN_STRIDES = 3
 # Most of the complete strides that may have a missed/extra footfall (one stumble in a
 # few strides is tolerated, a leg stepping at another frequency is not).
 MAX_ODD_FRACTION = 0.25
+# Footfalls locked to a stable CPG rhythm (the CPG's own pattern named: rule d of the module docstring) are
+# named from their mean phases up to this phase spread, and flagged jittering above
+# PHASE_SPREAD_MAX: the scatter is then in when each foot lands after its CPG stance
+# begins, around a neural pattern that holds. The largest spread of the 1,087 CPG-locked
+# sets of the demo and speed x k2 maps was 0.335 (docs/gait_analysis.md); no gap separates
+# them from the 19 sets without a CPG rhythm (0.05-0.56).
+LOCKED_SPREAD_MAX = 0.35
+# A set is flagged scuffing (stuttering) when its feet touch down inside a CPG swing (lift
+# inside a CPG stance) at least this often per swing (per stance): one in ten. Stutter rates
+# are 0 in 72 % of the maps' sets and spread flat from 0.02 to 0.6 over the rest.
+QUALITY_RATE = 0.10
 # Pitch change over a diagonal support (rad) above which the trunk counts as tilting up
 # or down: 0.29 degree, ~2 mm of height between fore and hind hips 0.37 m apart. The
 # trot of the bundled body tilts by -0.7 to +0.7 degree over a support depending on
@@ -143,6 +189,28 @@ LEG_LENGTH = 0.22
 BLOCK_SAMPLES = 1 << 23
 
 _DIAG = ((0, 3), (1, 2))
+
+
+@dataclasses.dataclass(frozen=True)
+class Thresholds:
+    """The thresholds of the analysis (defaults: the module constants, explained there).
+
+    Static configuration: pass ``analyze(..., thresholds=Thresholds(together=0.08))``, or
+    a field by name, ``analyze(..., debounce_s=0.0)``.
+    """
+
+    debounce_s: float = DEBOUNCE_S
+    min_stance_s: float = MIN_STANCE_S
+    together: float = TOGETHER
+    symmetry_tol: float = SYMMETRY_TOL
+    phase_spread_max: float = PHASE_SPREAD_MAX
+    locked_spread_max: float = LOCKED_SPREAD_MAX
+    min_strides: int = MIN_STRIDES
+    max_odd_fraction: float = MAX_ODD_FRACTION
+    quality_rate: float = QUALITY_RATE
+
+
+THRESHOLDS = Thresholds()
 
 
 # --- small helpers ----------------------------------------------------------------
@@ -170,28 +238,146 @@ def _circ_stats(groups, phases, n_groups, weights=None):
     return mean, r, n
 
 
-def _runs(x):
-    """Runs of equal values along the rows of a 2-D bool array: flat start indices and lengths.
+# --- run-length signals -----------------------------------------------------------
+class _Runs(NamedTuple):
+    """A bool signal [N, T] as its runs, in row-major order (each row starts a run).
 
-    Every row starts a new run, so no run crosses a row boundary.
+    row, pos, length: int64 [R] (row index, first sample in the row, samples); value:
+    bool [R]. Neighbouring runs of one row have different values once merged.
     """
+
+    row: np.ndarray
+    pos: np.ndarray
+    length: np.ndarray
+    value: np.ndarray
+    n_rows: int
+    T: int
+
+    def flat_start(self):
+        return self.row * self.T + self.pos
+
+    def inside(self):
+        """Runs not cut by the start or the end of the recording."""
+        return (self.pos > 0) & (self.pos + self.length < self.T)
+
+    def with_values(self, value) -> _Runs:
+        """New values for the runs, neighbours of equal value in a row merged."""
+        value = np.asarray(value, bool)
+        if value.size == 0:
+            return self._replace(value=value)
+        new = np.ones(value.size, bool)
+        new[1:] = (value[1:] != value[:-1]) | (self.row[1:] != self.row[:-1])
+        first = np.flatnonzero(new)
+        return _Runs(self.row[first], self.pos[first], np.add.reduceat(self.length, first),
+                     value[first], self.n_rows, self.T)
+
+    def decode(self):
+        """The dense bool signal [N, T]."""
+        return np.repeat(self.value, self.length).reshape(self.n_rows, self.T)
+
+
+def _encode(x) -> _Runs:
+    """Runs of the rows of a 2-D bool array [N, T]."""
+    x = np.ascontiguousarray(x, dtype=bool)
+    N, T = x.shape
+    if x.size == 0:
+        e = np.zeros(0, np.int64)
+        return _Runs(e, e, e, np.zeros(0, bool), N, T)
     st = np.empty_like(x)
     st[:, 0] = True
     np.not_equal(x[:, 1:], x[:, :-1], out=st[:, 1:])
     starts = np.flatnonzero(st)
-    return starts, np.diff(np.append(starts, x.size))
+    return _Runs(starts // T, starts % T, np.diff(np.append(starts, x.size)),
+                 x.reshape(-1)[starts], N, T)
 
 
-def _row_runs(c, dt, min_duration):
-    """(rows [N, T], the duration in samples, T, run starts, run lengths), or None when a
-    filter of ``min_duration`` s has nothing to do (at most one sample, or no data)."""
-    n = int(math.ceil(min_duration / dt - 1e-9))
-    T = c.shape[-1] if c.ndim else 0
-    if n <= 1 or T == 0 or c.size == 0:
-        return None
-    x = np.ascontiguousarray(c).reshape(-1, T)
-    starts, lengths = _runs(x)
-    return x, n, T, starts, lengths
+def _samples(duration, dt):
+    """A duration in whole samples (rounded up)."""
+    return int(math.ceil(duration / dt - 1e-9))
+
+
+def _debounce_runs(r: _Runs, n: int) -> _Runs:
+    """Persistence filter (see :func:`debounce`) of runs, ``n`` samples."""
+    if n <= 1 or r.value.size == 0:
+        return r
+    R = r.value.size
+    idx = np.arange(R)
+    long_run = r.length >= n
+    last = np.maximum.accumulate(np.where(long_run, idx, -1))
+    nxt = np.minimum.accumulate(np.where(long_run, idx, R)[::-1])[::-1]
+    last_c, nxt_c = np.maximum(last, 0), np.minimum(nxt, R - 1)
+    use_last = (last >= 0) & (r.row[last_c] == r.row)
+    use_next = ~use_last & (nxt < R) & (r.row[nxt_c] == r.row)
+    src = np.where(use_last, last_c, np.where(use_next, nxt_c, idx))
+    return r.with_values(r.value[src])
+
+
+def _drop_short_contacts(r: _Runs, n: int) -> _Runs:
+    """Contact runs shorter than ``n`` samples become swing (see :func:`drop_scuffs`)."""
+    if n <= 1 or r.value.size == 0:
+        return r
+    return r.with_values(r.value & ~((r.length < n) & r.inside()))
+
+
+class _Quality(NamedTuple):
+    """Per row [N]: contacts in a CPG swing (scuffs), gaps in a CPG stance (stutters), CPG runs."""
+
+    scuffs: np.ndarray
+    stutters: np.ndarray
+    stances: np.ndarray
+    swings: np.ndarray
+
+
+def _against_cpg(r: _Runs, stance: _Runs):
+    """Masks over the runs of ``r``: scuffs (contacts lying wholly inside one CPG swing) and
+    stutters (gaps lying wholly inside one CPG stance); runs cut by the recording's ends are
+    neither."""
+    if r.value.size == 0:
+        return np.zeros(0, bool), np.zeros(0, bool)
+    s_start = stance.flat_start()
+    a = r.flat_start()
+    k = np.searchsorted(s_start, a, side="right") - 1
+    inside = r.inside() & (s_start[k] + stance.length[k] >= a + r.length)  # in one CPG run
+    return inside & r.value & ~stance.value[k], inside & ~r.value & stance.value[k]
+
+
+def _cpg_clean(r: _Runs, stance: _Runs) -> tuple[_Runs, _Quality]:
+    """Footfalls read against the CPG's rhythm (module docstring, "The neural gait and
+    contact quality"): a scuff becomes swing, a stutter is filled (one footfall)."""
+    N = r.n_rows
+    count = lambda rows: np.bincount(rows, minlength=N)  # noqa: E731
+    whole = stance.inside()  # the rates count whole CPG phases, as the contacts counted
+    q_stance = count(stance.row[stance.value & whole])
+    q_swing = count(stance.row[~stance.value & whole])
+    scuff, stutter = _against_cpg(r, stance)
+    cleaned = r.with_values((r.value & ~scuff) | stutter) if r.value.size else r
+    return cleaned, _Quality(count(r.row[scuff]), count(r.row[stutter]), q_stance, q_swing)
+
+
+class ContactMarks(NamedTuple):
+    """Where one set's feet scuff and stutter, per leg LF, LH, RF, RH: arrays [n, 2] of
+    (start, duration) in s from the first sample (see :func:`contact_marks`)."""
+
+    scuffs: tuple
+    stutters: tuple
+
+
+def contact_marks(contacts, swing, dt, thresholds: Thresholds | None = None) -> ContactMarks:
+    """The scuffs (contacts wholly inside one CPG swing) and stutters (lifts wholly inside one
+    CPG stance) of one set's debounced contacts [T, 4], read against its CPG swing phases."""
+    th = thresholds or THRESHOLDS
+    c, s = _as_batch(contacts), _as_batch(swing, "swing")
+    if c.shape[0] != 1 or s.shape != c.shape:
+        raise ValueError(f"contact_marks takes one set: contacts and swing [T, 4], got {c.shape}, {s.shape}")
+    n = _samples(th.debounce_s, dt)
+    r = _debounce_runs(_encode(c[0].T), n)
+    scuff, stutter = _against_cpg(r, _debounce_runs(_encode(~s[0].T), n))
+
+    def per_leg(mask):
+        return tuple(np.stack([r.pos[mask & (r.row == j)] * dt, r.length[mask & (r.row == j)] * dt], axis=1)
+                     for j in range(4))
+
+    return ContactMarks(per_leg(scuff), per_leg(stutter))
 
 
 def debounce(contacts, dt, min_duration=DEBOUNCE_S):
@@ -204,21 +390,10 @@ def debounce(contacts, dt, min_duration=DEBOUNCE_S):
     never adds up to a step. Returns a new bool array of the same shape.
     """
     c = np.asarray(contacts, dtype=bool)
-    runs = _row_runs(c, dt, min_duration)
-    if runs is None:
+    if c.ndim == 0 or c.size == 0:
         return c.copy()
-    x, n, T, starts, lengths = runs
-    R = starts.size
-    row = starts // T
-    idx = np.arange(R)
-    long_run = lengths >= n
-    last = np.maximum.accumulate(np.where(long_run, idx, -1))
-    nxt = np.minimum.accumulate(np.where(long_run, idx, R)[::-1])[::-1]
-    last_c, nxt_c = np.maximum(last, 0), np.minimum(nxt, R - 1)
-    use_last = (last >= 0) & (row[last_c] == row)
-    use_next = ~use_last & (nxt < R) & (row[nxt_c] == row)
-    src = np.where(use_last, last_c, np.where(use_next, nxt_c, idx))
-    return np.repeat(x.reshape(-1)[starts[src]], lengths).reshape(c.shape)
+    r = _encode(c.reshape(-1, c.shape[-1]))
+    return _debounce_runs(r, _samples(min_duration, dt)).decode().reshape(c.shape)
 
 
 def drop_scuffs(contacts, dt, min_stance=MIN_STANCE_S):
@@ -227,27 +402,41 @@ def drop_scuffs(contacts, dt, min_stance=MIN_STANCE_S):
     Works along the last axis; a run cut by the start or end of the recording is kept.
     """
     c = np.asarray(contacts, dtype=bool)
-    runs = _row_runs(c, dt, min_stance)
-    if runs is None:
+    if c.ndim == 0 or c.size == 0:
         return c.copy()
-    x, n, T, starts, lengths = runs
-    value = x.reshape(-1)[starts]
-    pos = starts % T
-    inside = (pos > 0) & (pos + lengths < T)  # not cut by the recording's ends
-    keep = np.where(value & (lengths < n) & inside, False, value)
-    return np.repeat(keep, lengths).reshape(c.shape)
+    r = _encode(c.reshape(-1, c.shape[-1]))
+    return _drop_short_contacts(r, _samples(min_stance, dt)).decode().reshape(c.shape)
 
 
-def _footfalls(contacts, dt, debounce_s, min_stance_s):
-    """The contact signal gait analysis reads: debounced, scuffs dropped."""
-    return drop_scuffs(debounce(contacts, dt, debounce_s), dt, min_stance_s)
+def _cpg_runs(stance4, dt, debounce_s):
+    """The CPG's stance phases [4, B, T] as runs, debounced like the contacts: the swing
+    flag flickers for a few ms around its switches (docs/gait_analysis.md)."""
+    legs, B, T = stance4.shape
+    return _debounce_runs(_encode(stance4.reshape(legs * B, T)), _samples(debounce_s, dt))
 
 
-def _touchdowns(c):
-    """Touchdown mask (False -> True) along the last axis; the first sample is never one."""
-    td = np.zeros_like(c)
-    td[..., 1:] = c[..., 1:] & ~c[..., :-1]
-    return td
+def _footfall_runs(c4, dt, debounce_s, min_stance_s, cpg=None):
+    """The footfalls gait analysis reads, as runs of rows leg * B + set: debounced, read
+    against the CPG's stance runs ``cpg`` when given (scuffs dropped, stutters joined),
+    then contacts shorter than ``min_stance_s`` dropped. Returns (runs, quality or None)."""
+    rows = (c4.shape[0] * c4.shape[1], c4.shape[2])
+    r = _debounce_runs(_encode(c4.reshape(rows)), _samples(debounce_s, dt))
+    quality = None
+    if cpg is not None:
+        r, quality = _cpg_clean(r, cpg)
+    return _drop_short_contacts(r, _samples(min_stance_s, dt)), quality
+
+
+def _touchdown_lists(r: _Runs, B: int):
+    """Per leg, the (set, sample) of each touchdown (a contact run after the first sample)."""
+    td = r.value & (r.pos > 0)
+    rows, t = r.row[td], r.pos[td]
+    leg = rows // max(B, 1)
+    out = []
+    for j in range(4):
+        m = leg == j
+        out.append((rows[m] - j * B, t[m]))
+    return out
 
 
 # --- strides ----------------------------------------------------------------------
@@ -268,24 +457,20 @@ class Strides(NamedTuple):
     complete: np.ndarray
 
 
-def _stride_table(td):
-    """Flat per-stride table from touchdown masks td [4, B, T] (see module docstring).
+def _stride_table(tds, B, T):
+    """Flat per-stride table from per-leg touchdowns ``tds`` [(set, sample)] x 4, sorted.
 
     Returns dict with, per LF stride k (sorted by set): set index ``b``, local start
     ``s`` and period ``P`` (samples), ``phase`` [K, 4], ``count`` [K, 4], ``complete``
-    [K], ``regular`` [K].
+    [K], ``regular`` [K] (see the module docstring, step 3).
     """
-    _, B, T = td.shape
     span = 4 * (T + 1)  # global time = b * span + T + t: windows never reach another set
-    g = []
-    for j in range(4):
-        b, t = np.nonzero(td[j])
-        g.append(b * float(span) + T + t)
-    b0, t0 = np.nonzero(td[0])
+    g = [b * float(span) + T + t for b, t in tds]
+    b0, t0 = tds[0]
     same = b0[1:] == b0[:-1]
     sb = b0[:-1][same]
     s = t0[:-1][same].astype(float)
-    P = t0[1:][same] - s
+    P = (t0[1:][same] - s).astype(float)
     K = sb.size
     base = sb * float(span) + T
     gs = base + s
@@ -322,24 +507,33 @@ def _stride_table(td):
                 regular=regular)
 
 
-def _as_batch(contacts):
+def _as_batch(contacts, what="contacts"):
     c = np.asarray(contacts)
     if c.ndim == 2:
         c = c[None]
     if c.ndim != 3 or c.shape[-1] != 4:
-        raise ValueError(f"contacts must be [T, 4] or [B, T, 4], got {np.shape(contacts)}")
+        raise ValueError(f"{what} must be [T, 4] or [B, T, 4], got {np.shape(contacts)}")
     return c.astype(bool, copy=False)
 
 
-def stride_phases(contacts, dt, *, debounce_s=DEBOUNCE_S, min_stance_s=MIN_STANCE_S) -> Strides:
+def _legs_first(c):
+    """[B, T, 4] -> contiguous [4, B, T]."""
+    return np.ascontiguousarray(np.moveaxis(c, -1, 0))
+
+
+def stride_phases(contacts, dt, *, swing=None, debounce_s=DEBOUNCE_S,
+                  min_stance_s=MIN_STANCE_S) -> Strides:
     """Per-stride touchdown phases of each leg relative to LF (see :class:`Strides`).
 
-    ``contacts`` [T, 4] or [B, T, 4]; the result always has a leading batch axis.
+    ``contacts`` [T, 4] or [B, T, 4]; ``swing`` (the CPG's swing phases, same shape):
+    read the footfalls against them as :func:`analyze` does. The result always has a
+    leading batch axis.
     """
     c = _as_batch(contacts)
-    B = c.shape[0]
-    td = _touchdowns(_footfalls(np.moveaxis(c, -1, 0), dt, debounce_s, min_stance_s))
-    tab = _stride_table(td)
+    B, T, _ = c.shape
+    cpg = None if swing is None else _cpg_runs(~_legs_first(_as_batch(swing, "swing")), dt, debounce_s)
+    r, _ = _footfall_runs(_legs_first(c), dt, debounce_s, min_stance_s, cpg)
+    tab = _stride_table(_touchdown_lists(r, B), B, T)
     sb = tab["b"]
     first = np.searchsorted(sb, np.arange(B))
     rank = np.arange(sb.size) - first[sb]
@@ -356,9 +550,8 @@ def stride_phases(contacts, dt, *, debounce_s=DEBOUNCE_S, min_stance_s=MIN_STANC
     complete[sb, rank] = tab["complete"]
     return Strides(start, period, phase, regular, complete)
 
-
 # --- naming -----------------------------------------------------------------------
-def classify(phase):
+def classify(phase, thresholds: Thresholds = THRESHOLDS):
     """Name mean touchdown phases [..., 4] (LF = 0) by the table in the module docstring.
 
     Returns a str array of shape phase.shape[:-1]; NaN phases give "irregular".
@@ -369,7 +562,7 @@ def classify(phase):
     bad = ~np.all(np.isfinite(ph), axis=1)
     ph = np.where(bad[:, None], 0.0, ph)
     d = circ_dist(ph[:, :, None], ph[:, None, :])  # [N, 4, 4]
-    reach = (d < TOGETHER).astype(np.int64)
+    reach = (d < thresholds.together).astype(np.int64)
     for _ in range(2):  # transitive closure: 4 nodes need paths of length <= 3
         reach = np.minimum(reach @ reach, 1)
     together = reach.astype(bool)
@@ -378,7 +571,8 @@ def classify(phase):
     def tog(i, j):
         return together[:, i, j]
 
-    sym = ((d[:, 0, 2] >= 0.5 - SYMMETRY_TOL) & (d[:, 1, 3] >= 0.5 - SYMMETRY_TOL))
+    tol = thresholds.symmetry_tol
+    sym = (d[:, 0, 2] >= 0.5 - tol) & (d[:, 1, 3] >= 0.5 - tol)
     fore_left = _wrap01(ph[:, 2] - ph[:, 0]) > 0.5  # LF lands second of the fores
     hind_left = _wrap01(ph[:, 3] - ph[:, 1]) > 0.5  # LH lands second of the hinds
     rank = np.argsort(np.argsort(ph, axis=1, kind="stable"), axis=1)
@@ -433,6 +627,17 @@ class GaitAnalysis:
     tilt_dpitch: np.ndarray   # [B, 2] rad, pitch change over each diagonal support
     load_mean: np.ndarray     # [B, 4] N, mean load while in contact
     fell: np.ndarray          # [B] bool, as given
+    flight: np.ndarray        # [B] fraction of the strides' span with no foot down
+    # The neural gait and the contact quality (given the CPG's swing phases; else "" / NaN):
+    cpg_gait: np.ndarray      # [B] str, the same naming applied to the CPG's stance phases
+    cpg_phase: np.ndarray     # [B, 4] mean CPG stance-onset phase, LF = 0
+    cpg_phase_spread: np.ndarray  # [B]
+    cpg_stride_period: np.ndarray  # [B] s
+    cpg_duty: np.ndarray      # [B, 4] CPG stance fraction
+    gaits_agree: np.ndarray   # [B] bool, gait == cpg_gait (False without the CPG's phases)
+    gait_quality: np.ndarray  # [B] str: clean, scuffing, stuttering, scuffing_stuttering
+    scuff_rate: np.ndarray    # [B] contacts inside a CPG swing, per CPG swing
+    stutter_rate: np.ndarray  # [B] extra contacts inside a CPG stance, per CPG stance
 
     def __len__(self):
         return int(self.gait.shape[0])
@@ -512,12 +717,11 @@ def _support_dpitch(support, pitch):
         return np.where(n > 0, tot / np.maximum(n, 1), np.nan)
 
 
-def _analyze_block(c, dt, trunk_pos, trunk_quat, loads, debounce_s, min_stance_s):
-    """Metrics (no names) of a block of sets; c is [B, T, 4] bool."""
-    B, T, _ = c.shape
-    cl = _footfalls(np.moveaxis(c, -1, 0), dt, debounce_s, min_stance_s)  # [4, B, T]
-    td = _touchdowns(cl)
-    tab = _stride_table(td)
+def _rhythm(r: _Runs, B, T, dt):
+    """Stride metrics of footfall runs (rows leg * B + set): the phases, their spread,
+    regular and odd stride counts, the mean period, duty over the strides' span, and
+    whether any leg lifts off; plus the span [lo, hi) of the LF strides in samples."""
+    tab = _stride_table(_touchdown_lists(r, B), B, T)
     sb, reg = tab["b"], tab["regular"]
     odd = tab["complete"] & ~reg
 
@@ -531,11 +735,11 @@ def _analyze_block(c, dt, trunk_pos, trunk_quat, loads, debounce_s, min_stance_s
     spread = np.zeros(B)
     for j in (1, 2, 3):
         pj = np.where(reg, tab["phase"][:, j], 0.0)
-        mean, r, _ = _circ_stats(sb, pj, B, weights=reg)
+        mean, rr, _ = _circ_stats(sb, pj, B, weights=reg)
         phase[:, j] = mean
-        spread += (1.0 - r) / 3.0
+        spread += (1.0 - rr) / 3.0
 
-    # Duty over the span of LF strides (whole recording without strides).
+    # Duty over the span of LF strides (the whole recording without strides).
     lo = np.zeros(B, dtype=np.int64)
     hi = np.full(B, T, dtype=np.int64)
     if sb.size:
@@ -544,14 +748,35 @@ def _analyze_block(c, dt, trunk_pos, trunk_quat, loads, debounce_s, min_stance_s
         has = n_lf > 0
         lo[has] = tab["s"][first[has]].astype(np.int64)
         hi[has] = (tab["s"][last[has]] + tab["P"][last[has]]).astype(np.int64)
-    t = np.arange(T)
-    window = (t >= lo[:, None]) & (t < hi[:, None])
+    on = r.value
+    b_on = r.row[on] % max(B, 1)
+    overlap = np.clip(np.minimum(r.pos[on] + r.length[on], hi[b_on]) - np.maximum(r.pos[on], lo[b_on]), 0, None)
     with np.errstate(invalid="ignore", divide="ignore"):
-        duty = ((cl & window).sum(-1) / np.maximum(hi - lo, 1)).T  # [B, 4]
+        duty = (np.bincount(r.row[on], weights=overlap, minlength=4 * B).reshape(4, B)
+                / np.maximum(hi - lo, 1)).T  # [B, 4]
     if T == 0:
         duty[:] = np.nan
+    liftoff = on & (r.pos + r.length < T)  # merged runs: a contact run ending inside is a liftoff
+    stepping = np.bincount(r.row[liftoff] % max(B, 1), minlength=B)[:B] > 0
+    return dict(duty=duty, phase=phase, phase_spread=np.where(n_strides > 0, spread, np.nan),
+                stride_period=period, n_strides=n_strides, n_odd=n_odd, stepping=stepping,
+                lo=lo, hi=hi)
 
-    stepping = np.any(cl[..., :-1] & ~cl[..., 1:], axis=(0, 2)) if T > 1 else np.zeros(B, bool)
+
+def _analyze_block(c, dt, trunk_pos, trunk_quat, loads, debounce_s, min_stance_s, swing):
+    """Metrics (no names) of a block of sets; c (and swing) is [B, T, 4] bool."""
+    B, T, _ = c.shape
+    cpg = None if swing is None else _cpg_runs(~_legs_first(swing), dt, debounce_s)
+    runs, quality = _footfall_runs(_legs_first(c), dt, debounce_s, min_stance_s, cpg)
+    m = _rhythm(runs, B, T, dt)
+    cl = runs.decode().reshape(4, B, T)
+
+    t = np.arange(T)
+    window = (t >= m["lo"][:, None]) & (t < m["hi"][:, None])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        m["flight"] = (window & ~cl.any(axis=0)).sum(-1) / np.maximum(m["hi"] - m["lo"], 1)
+    if T == 0:
+        m["flight"] = np.full(B, np.nan)
 
     nan = np.full(B, np.nan)
     speed, pitch_mean, roll_mean = nan.copy(), nan.copy(), nan.copy()
@@ -572,59 +797,109 @@ def _analyze_block(c, dt, trunk_pos, trunk_quat, loads, debounce_s, min_stance_s
         ld = np.moveaxis(np.asarray(loads, dtype=float), -1, 0)  # [4, B, T]
         with np.errstate(invalid="ignore", divide="ignore"):
             load_mean = ((ld * cl).sum(-1) / cl.sum(-1)).T
-    return dict(duty=duty, phase=phase, phase_spread=np.where(n_strides > 0, spread, np.nan),
-                stride_period=period, n_strides=n_strides, n_odd=n_odd, speed=speed,
-                pitch_mean=pitch_mean, roll_mean=roll_mean, tilt_dpitch=tilt_dpitch,
-                load_mean=load_mean, stepping=stepping)
+    m.update(speed=speed, pitch_mean=pitch_mean, roll_mean=roll_mean,
+             tilt_dpitch=tilt_dpitch, load_mean=load_mean)
+    if cpg is not None:
+        neural = _rhythm(cpg, B, T, dt)  # the neural gait
+        m.update({f"cpg_{k}": v for k, v in neural.items()})
+        per_set = lambda x: x.reshape(4, B).sum(0)  # noqa: E731
+        with np.errstate(invalid="ignore", divide="ignore"):
+            m["scuff_rate"] = per_set(quality.scuffs) / per_set(quality.swings)
+            m["stutter_rate"] = per_set(quality.stutters) / per_set(quality.stances)
+    return m
 
 
-def analyze(contacts, dt, *, trunk_pos=None, trunk_quat=None, loads=None,
-            leg_length=LEG_LENGTH, fell=None, min_strides=MIN_STRIDES,
-            debounce_s=DEBOUNCE_S, min_stance_s=MIN_STANCE_S) -> GaitAnalysis:
+def _names(m, th: Thresholds, fell, spread_max):
+    """Names from a block's metrics (module docstring, step 5); spread_max scalar or [B]."""
+    with np.errstate(invalid="ignore"):
+        unstable = ((m["n_strides"] < th.min_strides) | ~(m["phase_spread"] <= spread_max)
+                    | (m["n_odd"] > th.max_odd_fraction * (m["n_strides"] + m["n_odd"])))
+    gait = np.where(unstable, "irregular", classify(m["phase"], th))
+    gait = np.where(~m["stepping"], "standing", gait)
+    return np.where(fell, "fell", gait).astype("<U24")
+
+
+_UNNAMED = ("irregular", "standing", "fell")
+QUALITY_FLAGS = ("scuffing", "stuttering", "jittering")
+
+
+def _quality(flags, fell):
+    """``clean``, or the raised flags joined by ``+`` (order of QUALITY_FLAGS); "" if fell."""
+    out = np.full(fell.shape, "", dtype="<U40")
+    for name, raised in zip(QUALITY_FLAGS, flags):
+        out = np.where(raised, np.char.add(np.char.add(out, np.where(out == "", "", "+")), name), out)
+    return np.where(fell, "", np.where(out == "", "clean", out)).astype("<U40")
+
+
+def analyze(contacts, dt, *, trunk_pos=None, trunk_quat=None, loads=None, swing=None,
+            leg_length=LEG_LENGTH, fell=None, thresholds: Thresholds = THRESHOLDS,
+            **overrides) -> GaitAnalysis:
     """Analyse the footfalls of one set ([T, 4]) or a batch ([B, T, 4]).
 
     contacts: bool (True = foot on ground), legs LF, LH, RF, RH, sampled every dt s.
     trunk_pos [.., T, 3] (x forward, z up), trunk_quat [.., T, 4] (w, x, y, z; body x
-    forward, y left), loads [.., T, 4] (N): optional. fell: bool [B] or scalar; flagged
-    sets are named "fell". The result always has a leading batch axis (B = 1 for [T, 4]).
+    forward, y left), loads [.., T, 4] (N): optional. swing [.., T, 4] bool: the CPG's
+    swing phases (``Recording.swing``), optional: given, the footfalls are read against
+    them (module docstring, "The neural gait and contact quality") and the neural gait
+    (``cpg_*``) and contact quality are reported. fell: bool [B] or scalar; flagged sets
+    are named "fell". ``thresholds`` (:class:`Thresholds`), or any of its fields by name.
+    The result always has a leading batch axis (B = 1 for [T, 4]).
     """
+    if overrides:
+        unknown = sorted(set(overrides) - {f.name for f in dataclasses.fields(Thresholds)})
+        if unknown:
+            raise TypeError(f"analyze() got an unknown threshold {unknown[0]!r}")
+        thresholds = dataclasses.replace(thresholds, **overrides)
+    th = thresholds
     if not dt > 0:
         raise ValueError("dt must be positive")
     c = _as_batch(contacts)
     B, T, _ = c.shape
 
-    def batch(a, last):
+    def batch(a, last, what):
         if a is None:
             return None
         a = np.asarray(a)
         a = a[None] if a.ndim == 2 else a
         if a.shape != (B, T, last):
-            raise ValueError(f"expected shape [{B}, {T}, {last}] (or unbatched), got {a.shape}")
+            raise ValueError(f"{what}: expected shape [{B}, {T}, {last}] (or unbatched), got {a.shape}")
         return a
 
-    pos, quat, ld = batch(trunk_pos, 3), batch(trunk_quat, 4), batch(loads, 4)
+    pos, quat = batch(trunk_pos, 3, "trunk_pos"), batch(trunk_quat, 4, "trunk_quat")
+    ld, sw = batch(loads, 4, "loads"), batch(swing, 4, "swing")
+    sw = None if sw is None else sw.astype(bool, copy=False)
     fell_arr = np.zeros(B, bool) if fell is None else np.broadcast_to(
         np.asarray(fell, dtype=bool), (B,)).copy()
 
     step = max(1, BLOCK_SAMPLES // max(4 * T, 1))
     parts = []
-    for i in range(0, B, step):
+    for i in range(0, max(B, 1), step):
         sl = slice(i, i + step)
-        parts.append(_analyze_block(
-            c[sl], dt, None if pos is None else pos[sl], None if quat is None else quat[sl],
-            None if ld is None else ld[sl], debounce_s, min_stance_s))
-    m = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]} if parts else None
-    if m is None:  # B == 0
-        m = _analyze_block(np.zeros((0, T, 4), bool), dt, None, None, None, debounce_s, min_stance_s)
+        pick = lambda a: None if a is None else a[sl]  # noqa: E731
+        parts.append(_analyze_block(c[sl], dt, pick(pos), pick(quat), pick(ld),
+                                    th.debounce_s, th.min_stance_s, pick(sw)))
+    m = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
 
-    n_str, n_odd = m["n_strides"], m["n_odd"]
-    with np.errstate(invalid="ignore"):
-        unstable = ((n_str < min_strides) | ~(m["phase_spread"] <= PHASE_SPREAD_MAX)
-                    | (n_odd > MAX_ODD_FRACTION * (n_str + n_odd)))
-    named = classify(m["phase"])
-    gait = np.where(unstable, "irregular", named)
-    gait = np.where(~m["stepping"], "standing", gait)
-    gait = np.where(fell_arr, "fell", gait).astype("<U24")
+    if sw is not None:
+        neural = {k[4:]: v for k, v in m.items() if k.startswith("cpg_")}
+        cpg_gait = _names(neural, th, fell_arr, th.phase_spread_max)
+        locked = ~np.isin(cpg_gait, _UNNAMED)
+        gait = _names(m, th, fell_arr, np.where(locked, th.locked_spread_max, th.phase_spread_max))
+        with np.errstate(invalid="ignore"):
+            flags = (m["scuff_rate"] >= th.quality_rate, m["stutter_rate"] >= th.quality_rate,
+                     locked & ~np.isin(gait, _UNNAMED) & (m["phase_spread"] > th.phase_spread_max))
+        cpg = dict(cpg_gait=cpg_gait, cpg_phase=m["cpg_phase"],
+                   cpg_phase_spread=m["cpg_phase_spread"],
+                   cpg_stride_period=m["cpg_stride_period"], cpg_duty=m["cpg_duty"],
+                   gaits_agree=cpg_gait == gait, gait_quality=_quality(flags, fell_arr),
+                   scuff_rate=m["scuff_rate"], stutter_rate=m["stutter_rate"])
+    else:
+        gait = _names(m, th, fell_arr, th.phase_spread_max)
+        nan, nan4 = np.full(B, np.nan), np.full((B, 4), np.nan)
+        cpg = dict(cpg_gait=np.full(B, "", "<U24"), cpg_phase=nan4, cpg_phase_spread=nan,
+                   cpg_stride_period=nan.copy(), cpg_duty=nan4.copy(),
+                   gaits_agree=np.zeros(B, bool), gait_quality=np.full(B, "", "<U40"),
+                   scuff_rate=nan.copy(), stutter_rate=nan.copy())
 
     dp = m["tilt_dpitch"]
     tilt = np.where(dp > TILT_THRESHOLD_RAD, "up",
@@ -634,9 +909,10 @@ def analyze(contacts, dt, *, trunk_pos=None, trunk_quat=None, loads=None,
 
     fields = dict(gait=gait, duty=m["duty"], phase=m["phase"],
                   phase_spread=m["phase_spread"], stride_period=m["stride_period"],
-                  n_strides=n_str, n_odd=n_odd, speed=m["speed"], froude=froude,
+                  n_strides=m["n_strides"], n_odd=m["n_odd"], speed=m["speed"], froude=froude,
                   pitch_mean=m["pitch_mean"], roll_mean=m["roll_mean"], tilt=tilt,
-                  tilt_dpitch=dp, load_mean=m["load_mean"], fell=fell_arr)
+                  tilt_dpitch=dp, load_mean=m["load_mean"], fell=fell_arr,
+                  flight=m["flight"], **cpg)
     for v in fields.values():
         v.flags.writeable = False
     return GaitAnalysis(**fields)

@@ -18,6 +18,8 @@ Rules shared by both plots:
 - Columns are named by readable name or paper symbol (``"k2"``, ``"s"``, ``"T_r"``,
   resolved with :func:`quadgait.params.resolve_name`); body parameters, ``speed_command``
   and any other column of the frame are used as they are.
+- ``gait_source="footfall"`` (default) plots the footfall gait (column ``gait``),
+  ``"cpg"`` the CPG's neural gait (``cpg_gait``); the title says which.
 - A row flagged ``fell`` or ``diverged`` counts as gait ``fell``.
 - The gait of a cell is the mode over its rows (replicate seeds and every column not
   plotted); ties go to the gait first in :data:`quadgait.gait.GAIT_NAMES` (named gaits
@@ -60,6 +62,11 @@ __all__ = ["heatmap", "profile", "varied_columns", "resolve_column", "axis_label
 
 SPEED_COMMAND = "speed_command"
 ANNOTATE = ("speed", "none")
+# Which gait colours the cells: the footfalls' (column ``gait``) or the CPG's (``cpg_gait``).
+GAIT_SOURCES = {"footfall": "gait", "cpg": "cpg_gait"}
+_OTHER = "_other_gait"
+_FLAGGED = "_contact_flag"
+MARK_COLOR = "#d62728"
 SUFFIXES = (".png", ".svg", ".pdf")
 # Per-cell speed numbers up to this many distinct values on each axis, contours beyond.
 MAX_ANNOTATED = 12
@@ -178,11 +185,12 @@ def varied_columns(df: pd.DataFrame, candidates: Iterable[str]) -> list[str]:
     return out
 
 
-def _gaits(df: pd.DataFrame) -> pd.Series:
-    """The gait of each row; ``fell`` where the row is flagged fell or diverged."""
-    if "gait" not in df.columns:
-        raise QuadgaitError("the sweep result has no 'gait' column")
-    g = df["gait"].astype(object).where(df["gait"].notna(), None)
+def _gaits(df: pd.DataFrame, column: str = "gait") -> pd.Series:
+    """The gait of each row (from ``column``); ``fell`` where the row is flagged fell or diverged."""
+    if column not in df.columns:
+        more = " (a result of quadgait < 0.3 has no neural gait: rerun the sweep)" if column == "cpg_gait" else ""
+        raise QuadgaitError(f"the sweep result has no {column!r} column{more}")
+    g = df[column].astype(object).where(df[column].notna(), None)
     flagged = np.zeros(len(df), bool)
     for flag in ("fell", "diverged"):
         if flag in df.columns:
@@ -190,8 +198,14 @@ def _gaits(df: pd.DataFrame) -> pd.Series:
     g = g.where(~flagged, "fell")
     unknown = sorted(set(g.dropna()) - set(GAIT_NAMES))
     if unknown:
-        raise QuadgaitError(f"unknown gait name(s) in the 'gait' column: {', '.join(map(str, unknown))}")
+        raise QuadgaitError(f"unknown gait name(s) in the {column!r} column: {', '.join(map(str, unknown))}")
     return g
+
+
+def _source_column(gait_source: str) -> str:
+    if gait_source not in GAIT_SOURCES:
+        raise QuadgaitError(f"gait_source must be one of {', '.join(GAIT_SOURCES)}, got {gait_source!r}")
+    return GAIT_SOURCES[gait_source]
 
 
 def _check_common(df: Any, path: Any) -> None:
@@ -242,25 +256,47 @@ def _apply_select(df: pd.DataFrame, select: Mapping[str, Any] | None,
     return df, notes, used
 
 
-def _work(df: pd.DataFrame, cols: list[str]) -> pd.DataFrame:
-    """A copy with canonical keys in ``cols``, the row gait in ``_gait``; rows lacking a key dropped."""
+def _work(df: pd.DataFrame, cols: list[str], gait_source: str = "footfall") -> pd.DataFrame:
+    """A copy with canonical keys in ``cols``, the row gait (of ``gait_source``) in ``_gait``,
+    the other source's gait and the contact flag when the table has them; rows lacking a key
+    dropped."""
     w = df.copy()
     for c in cols:
         w[c] = _canon(w[c])
-    w[_GAIT] = _gaits(w)
+    w[_GAIT] = _gaits(w, _source_column(gait_source))
+    other = {"footfall": "cpg", "cpg": "footfall"}[gait_source]
+    if GAIT_SOURCES[other] in w.columns:
+        w[_OTHER] = _gaits(w, GAIT_SOURCES[other])
+    if "gait_quality" in w.columns:
+        q = w["gait_quality"].fillna("").astype(str)
+        w[_FLAGGED] = q.str.contains("scuffing") | q.str.contains("stuttering")
     w = w.dropna(subset=cols)
     if len(w) == 0:
         raise QuadgaitError(f"no rows with values in {', '.join(cols)}")
     return w
 
 
+def _mode(rows: pd.DataFrame, keys: list[str], column: str) -> pd.Series:
+    counts = rows.groupby(keys + [column]).size().unstack(column, fill_value=0)
+    return counts[[g for g in GAIT_NAMES if g in counts.columns]].idxmax(axis=1)  # tie order
+
+
 def _aggregate(w: pd.DataFrame, keys: list[str]) -> pd.DataFrame:
-    """Per distinct key: mode gait, row count, agreement, mean and SD of non-fell speeds."""
+    """Per distinct key: mode gait, row count, agreement, mean and SD of non-fell speeds; with
+    both gaits, whether the two sources' mode gaits differ, and whether most rows' feet
+    scuff or stutter."""
     rows = w.dropna(subset=[_GAIT])
     counts = rows.groupby(keys + [_GAIT]).size().unstack(_GAIT, fill_value=0)
     counts = counts[[g for g in GAIT_NAMES if g in counts.columns]]  # tie order
     out = pd.DataFrame({"gait": counts.idxmax(axis=1), "n": counts.sum(axis=1)})
     out["agreement"] = counts.max(axis=1) / out["n"]
+    out["differs"] = False
+    if _OTHER in rows.columns:
+        other = _mode(rows.dropna(subset=[_OTHER]), keys, _OTHER).reindex(out.index)
+        out["differs"] = (other.notna() & (other != out["gait"])).to_numpy()
+    out["flagged"] = False
+    if _FLAGGED in rows.columns:
+        out["flagged"] = (rows.groupby(keys)[_FLAGGED].mean().reindex(out.index) > 0.5).to_numpy()
     if "speed_mps" in w.columns:
         moving = rows[rows[_GAIT] != "fell"]
         grouped = moving.groupby(keys)["speed_mps"]
@@ -394,7 +430,8 @@ def _suptitle(fig: Figure, main: str, notes: list[str]) -> None:
 
 def heatmap(df: pd.DataFrame, x: str, y: str, *, facet: str | None = None,
             select: Mapping[str, Any] | None = None, path: str | Path | None = None,
-            title: str | None = None, annotate: str = "speed") -> Figure:
+            title: str | None = None, annotate: str = "speed", gait_source: str = "footfall",
+            marks: bool = True) -> Figure:
     """Gait-phase diagram of a sweep over columns ``x`` and ``y`` (names or symbols).
 
     Each cell of the grid of distinct (x, y) values is coloured by its mode gait
@@ -407,6 +444,12 @@ def heatmap(df: pd.DataFrame, x: str, y: str, *, facet: str | None = None,
     Any other sweep column that still varies is aggregated over (mode gait, mean speed),
     and the title says so. Sparse scattered samples (most grid cells empty) are drawn
     as points instead of cells. ``path``: save as PNG, SVG or PDF by suffix.
+
+    ``gait_source``: ``"footfall"`` colours by the footfall gait (column ``gait``),
+    ``"cpg"`` by the neural gait (``cpg_gait``). With ``marks`` (and a table that has
+    both gaits) a cell whose mode footfall and mode CPG gaits differ gets a cross in its
+    upper left corner, and a cell where most rows' feet scuff or stutter
+    (``gait_quality``) a red triangle in its upper right.
     """
     _check_common(df, path)
     if annotate not in ANNOTATE:
@@ -419,7 +462,7 @@ def heatmap(df: pd.DataFrame, x: str, y: str, *, facet: str | None = None,
         raise QuadgaitError(f"facet column {fc!r} is already plotted as an axis")
     sub, notes, selected = _apply_select(df, select, (xc, yc, fc))
     keys = [xc, yc] + ([fc] if fc else [])
-    w = _work(sub, keys)
+    w = _work(sub, keys, gait_source)
     notes += _aggregation_notes(w, keys + selected)
 
     X, Y = _Axis(xc, w[xc]), _Axis(yc, w[yc])
@@ -457,6 +500,7 @@ def heatmap(df: pd.DataFrame, x: str, y: str, *, facet: str | None = None,
     first = None
     empty = False
     fontsize = 8 if n == 1 else 6.5
+    marked: set[str] = set()
     for i, (value, table) in enumerate(tables):
         ax = fig.add_subplot(nrows, ncols, i + 1, sharex=first, sharey=first)
         if first is None:
@@ -489,6 +533,8 @@ def heatmap(df: pd.DataFrame, x: str, y: str, *, facet: str | None = None,
                                 color=_text_color(GAIT_COLORS[gaits[gi]]))
             elif has_speed:
                 _contour(ax, X.positions, Y.positions, sgrid)
+            if marks:
+                marked |= _marks(ax, X, Y, ix, iy, table)
         bottom = i + ncols >= n
         left = i % ncols == 0
         X.decorate(ax, "x", label=bottom, ticklabels=bottom, limits=not scatter)
@@ -503,12 +549,38 @@ def heatmap(df: pd.DataFrame, x: str, y: str, *, facet: str | None = None,
         notes.append(f"cell gait: mode of up to {max_rows} rows")
     if empty:
         notes.append("blank: no data")
-    main = title or (f"gait phase diagram: {_short(yc)} vs {_short(xc)}"
+    which = "footfall gait" if gait_source == "footfall" else "CPG (neural) gait"
+    main = title or (f"{which}: {_short(yc)} vs {_short(xc)}"
                      + (f", by {_short(fc)}" if fc else ""))
     _suptitle(fig, main, notes)
-    _legend(fig, gaits)
+    extra = []
+    if "differs" in marked:
+        extra.append(Line2D([], [], marker="x", color="black", linestyle="none",
+                            label=f"{'CPG' if gait_source == 'footfall' else 'footfall'} gait differs"))
+    if "flagged" in marked:
+        extra.append(Line2D([], [], marker="v", color=MARK_COLOR, linestyle="none", label="feet stutter / scuff"))
+    _legend(fig, gaits, extra)
     _save(fig, path)
     return fig
+
+
+def _marks(ax, X: _Axis, Y: _Axis, ix, iy, table: pd.DataFrame) -> set[str]:
+    """Corner marks of the cells (see :func:`heatmap`); returns which kinds were drawn."""
+    drawn = set()
+    size = max(2.0, min(6.0, 120.0 / max(len(X), len(Y))))
+
+    def corner(idx, axis: _Axis, side: float) -> np.ndarray:
+        lo, hi = axis.edges[idx], axis.edges[idx + 1]
+        return lo + (0.5 + side * 0.32) * (hi - lo)
+
+    for kind, side, style in (("differs", -1.0, dict(marker="x", color="black")),
+                              ("flagged", 1.0, dict(marker="v", color=MARK_COLOR))):
+        m = table[kind].to_numpy(bool)
+        if m.any():
+            ax.plot(corner(ix[m], X, side), corner(iy[m], Y, 1.0), linestyle="none",
+                    ms=size, mew=0.8, **style)
+            drawn.add(kind)
+    return drawn
 
 
 def _levels(z: np.ndarray) -> np.ndarray | None:
@@ -547,18 +619,20 @@ def _tricontour(ax, xs: np.ndarray, ys: np.ndarray, z: np.ndarray) -> None:
 
 
 def profile(df: pd.DataFrame, x: str, *, select: Mapping[str, Any] | None = None,
-            path: str | Path | None = None, title: str | None = None) -> Figure:
+            path: str | Path | None = None, title: str | None = None,
+            gait_source: str = "footfall") -> Figure:
     """Gait and speed along one column ``x`` (name or symbol).
 
     Mean speed of the non-fell rows at each x as a line with a ±1 SD band over the
     replicate rows; markers and background bands coloured by the mode gait at each x
     (bands reach the midpoints between neighbouring values). Against ``speed_command``
-    the commanded speed is drawn dashed. ``select`` and aggregation as in :func:`heatmap`.
+    the commanded speed is drawn dashed. ``select``, ``gait_source`` and aggregation as in
+    :func:`heatmap`.
     """
     _check_common(df, path)
     xc = resolve_column(df, x)
     sub, notes, selected = _apply_select(df, select, (xc,))
-    w = _work(sub, [xc])
+    w = _work(sub, [xc], gait_source)
     notes += _aggregation_notes(w, [xc] + selected)
     X = _Axis(xc, w[xc])
     table = _aggregate(w, [xc])
@@ -593,7 +667,8 @@ def profile(df: pd.DataFrame, x: str, *, select: Mapping[str, Any] | None = None
     if max_rows > 1:
         notes.append(f"gait: mode of up to {max_rows} rows")
     shown = set(gaits_at)
-    _suptitle(fig, title or f"gait and speed along {_short(xc)}", notes)
+    which = "footfall gait" if gait_source == "footfall" else "CPG (neural) gait"
+    _suptitle(fig, title or f"{which} and speed along {_short(xc)}", notes)
     _legend(fig, [g for g in GAIT_NAMES if g in shown], extra)
     _save(fig, path)
     return fig

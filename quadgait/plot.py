@@ -62,21 +62,56 @@ def _fmt(v, spec):
     return "n/a" if v is None or (isinstance(v, float) and not math.isfinite(v)) else format(v, spec)
 
 
-def gait_diagram(contacts, dt, analysis_row=None, path=None, t0=0.0) -> Figure:
+CPG_COLOR = "#9e9e9e"
+MARK_COLOR = "#d62728"
+
+
+def gait_diagram(contacts, dt, analysis_row=None, path=None, t0=0.0, swing=None) -> Figure:
     """Footfall diagram of one set: stance as filled bars per leg over time (s).
 
     contacts [T, 4] bool; analysis_row: a dict from ``GaitAnalysis.row(i)`` for the
     title (gait, speed, duty factors) and bar colour; path: save there (by suffix).
+    swing [T, 4] bool (the CPG's swing phases, optional): the CPG's stance phases are
+    drawn as grey bars under each leg's footfalls, with the scuffs (contacts inside a CPG
+    swing) and stutters (lifts inside a CPG stance) of :func:`quadgait.gait.contact_marks`
+    marked in red; the title then names both gaits.
     """
     c = _single(contacts)
     name = None if analysis_row is None else analysis_row.get("gait")
     color = GAIT_COLORS.get(name, "#404040")
-    fig = Figure(figsize=(8.0, 2.8), layout="constrained")
+    neural = swing is not None
+    fig = Figure(figsize=(8.0, 3.4 if neural else 2.8), layout="constrained")
     ax = fig.add_subplot()
+    foot_y, foot_h = (-0.42, 0.5) if neural else (-0.35, 0.7)
     for row, leg in enumerate(_gait.LEGS):
         starts, lengths = _runs(c[:, row])
-        ax.broken_barh(list(zip(t0 + starts * dt, lengths * dt)), (row - 0.35, 0.7),
+        ax.broken_barh(list(zip(t0 + starts * dt, lengths * dt)), (row + foot_y, foot_h),
                        facecolors=color, edgecolors="none")
+    if neural:
+        s = _single(swing)
+        if s.shape != c.shape:
+            raise ValueError(f"swing must have the shape of contacts {c.shape}, got {s.shape}")
+        marks = _gait.contact_marks(c, s, dt)
+        for row in range(4):
+            starts, lengths = _runs(~s[:, row])
+            ax.broken_barh(list(zip(t0 + starts * dt, lengths * dt)), (row + 0.14, 0.2),
+                           facecolors=CPG_COLOR, edgecolors="none")
+            scuffs = marks.scuffs[row]
+            if len(scuffs):
+                ax.broken_barh([(t0 + a, d) for a, d in scuffs], (row + foot_y, foot_h),
+                               facecolors="none", edgecolors=MARK_COLOR, linewidth=1.2)
+            stutters = marks.stutters[row]
+            if len(stutters):
+                ax.plot(t0 + stutters[:, 0] + stutters[:, 1] / 2, np.full(len(stutters), row + foot_y - 0.04),
+                        "v", color=MARK_COLOR, ms=4, ls="none")
+        from matplotlib.lines import Line2D
+        from matplotlib.patches import Patch
+
+        fig.legend(handles=[Patch(color=color, label="foot contact"), Patch(color=CPG_COLOR, label="CPG stance"),
+                           Line2D([], [], marker="v", color=MARK_COLOR, ls="none",
+                                  label="stutter (lift in a CPG stance)"),
+                           Patch(facecolor="none", edgecolor=MARK_COLOR, label="scuff (contact in a CPG swing)")],
+                  loc="outside lower center", ncol=4, fontsize=7, frameon=False)
     ax.set_yticks(range(4), _gait.LEGS)
     ax.set_ylim(3.6, -0.6)  # LF on top
     ax.set_xlim(t0, t0 + c.shape[0] * dt)
@@ -84,10 +119,13 @@ def gait_diagram(contacts, dt, analysis_row=None, path=None, t0=0.0) -> Figure:
     if analysis_row is not None:
         duty = analysis_row.get("duty") or [None] * 4
         duties = " ".join(f"{leg} {_fmt(d, '.2f')}" for leg, d in zip(_gait.LEGS, duty))
-        ax.set_title(f"{name}   speed {_fmt(analysis_row.get('speed'), '.2f')} m/s   "
-                     f"duty {duties}", fontsize=10)
+        title = f"{name}   speed {_fmt(analysis_row.get('speed'), '.2f')} m/s   duty {duties}"
+        if analysis_row.get("cpg_gait"):
+            title = (f"footfalls: {name} ({analysis_row.get('gait_quality')})   CPG: {analysis_row['cpg_gait']}   "
+                     f"speed {_fmt(analysis_row.get('speed'), '.2f')} m/s\nduty {duties}")
+        ax.set_title(title, fontsize=10)
     else:
-        ax.set_title("footfalls (stance filled)", fontsize=10)
+        ax.set_title("footfalls (stance filled)" + (", CPG stance in grey" if neural else ""), fontsize=10)
     _save(fig, path)
     return fig
 

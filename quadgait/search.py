@@ -16,7 +16,10 @@ Output directory::
 
 Objectives are plain functions ``(table, target) -> scores`` of the gait-analysis
 table of :func:`quadgait.summary.to_frame` (one row per run), registered in
-:data:`OBJECTIVES`; a new one is a few lines.
+:data:`OBJECTIVES`; a new one is a few lines. They read the gait from the columns
+``gait`` and ``phase_spread``; :func:`score` with ``gait_source="cpg"`` hands them the
+neural gait there instead (``cpg_gait``, ``cpg_phase_spread``), so every objective can
+target either gait (:data:`GAIT_SOURCES`).
 """
 
 from __future__ import annotations
@@ -47,6 +50,7 @@ __all__ = [
     "objective",
     "parse_objective",
     "score",
+    "GAIT_SOURCES",
     "parse_vary",
     "run_search",
     "read_history",
@@ -170,9 +174,28 @@ def parse_objective(text: str, target: Any = None) -> list[tuple[str, Any]]:
     return out
 
 
-def score(table, objective_text: str, target: Any = None) -> np.ndarray:
-    """The summed score of an objective (see :func:`parse_objective`) for each row of a result table."""
-    return sum(OBJECTIVES[name][0](table, t) for name, t in parse_objective(objective_text, target))
+# Which gait the objectives read: the footfalls' or the CPG's (columns it takes them from).
+GAIT_SOURCES = {"footfall": ("gait", "phase_spread"), "cpg": ("cpg_gait", "cpg_phase_spread")}
+
+
+def gait_view(table, gait_source: str = "footfall"):
+    """The table with the chosen gait in ``gait`` and ``phase_spread`` (a copy for ``"cpg"``)."""
+    if gait_source not in GAIT_SOURCES:
+        raise SearchError(f"gait source must be one of {', '.join(GAIT_SOURCES)}, got {gait_source!r}")
+    if gait_source == "footfall":
+        return table
+    name, spread = GAIT_SOURCES[gait_source]
+    missing = [c for c in (name, spread) if c not in table.columns]
+    if missing:
+        raise SearchError(f"the result table has no {missing[0]!r} column for gait source {gait_source!r}")
+    return table.assign(gait=table[name], phase_spread=table[spread])
+
+
+def score(table, objective_text: str, target: Any = None, gait_source: str = "footfall") -> np.ndarray:
+    """The summed score of an objective (see :func:`parse_objective`) for each row of a result
+    table, reading the gait of ``gait_source`` (``"footfall"`` or ``"cpg"``)."""
+    view = gait_view(table, gait_source)
+    return sum(OBJECTIVES[name][0](view, t) for name, t in parse_objective(objective_text, target))
 
 
 # --- spec ------------------------------------------------------------------------------
@@ -232,6 +255,7 @@ class SearchSpec:
     start: str = "random"
     load_signal: str = "foot_normal"
     engine: str = "mjx"  # physics engine (quadgait.sim.ENGINES)
+    gait_source: str = "footfall"  # which gait the objective reads (GAIT_SOURCES)
     model: str | None = None
     start_values: tuple[tuple[str, float], ...] = ()  # start point (column, value); default: the base values
 
@@ -242,6 +266,8 @@ class SearchSpec:
         if len(set(cols)) != len(cols):
             raise SearchError("a --vary parameter is given twice")
         parse_objective(self.objective, self.target)
+        if self.gait_source not in GAIT_SOURCES:
+            raise SearchError(f"--gait-source must be one of {', '.join(GAIT_SOURCES)}, got {self.gait_source!r}")
         if self.aggregate not in ("worst", "mean"):
             raise SearchError(f"--aggregate must be worst or mean, got {self.aggregate!r}")
         for name, lo in (("generations", 1), ("population", 2), ("seeds", 1)):
@@ -353,7 +379,7 @@ def evaluate(spec: SearchSpec, unit: np.ndarray, generation: int, body: Body):
     """Scores [population] (aggregated over starts) and the per-run table of one generation."""
     sets = _candidates_table(spec, unit, generation)
     table = run_chunk(spec.sweep_spec(), sets, body)
-    table["score"] = score(table, spec.objective, spec.target)
+    table["score"] = score(table, spec.objective, spec.target, spec.gait_source)
     table["candidate"] = sets["candidate"].to_numpy()
     grouped = table.groupby("candidate")["score"]
     scores = (grouped.max() if spec.aggregate == "worst" else grouped.mean()).to_numpy()
@@ -487,6 +513,7 @@ def _write_best(out: Path, spec: SearchSpec, values: dict[str, float], best: dic
     meta = {
         "objective": spec.objective,
         "target": str(spec.target) if spec.target is not None else "",
+        "gait_source": spec.gait_source,
         "score": best["score"],
         "start_score": best["start_score"],
         "generation": generation,

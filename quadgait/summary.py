@@ -19,11 +19,17 @@ from quadgait.body import Body
 from quadgait.params import PARAMETER_INFO
 from quadgait.sim import Rollout, SimConfig
 
-__all__ = ["analyze_rollout", "analyze_cpg", "summarize", "provenance"]
+__all__ = ["analyze_rollout", "summarize", "to_frame", "provenance"]
 
 
 def analyze_rollout(rollout: Rollout, body: Body) -> gait.GaitAnalysis:
-    """Gait analysis of every set of a rollout (fell or diverged sets are named ``fell``)."""
+    """Gait analysis of every set of a rollout, its footfalls read against its CPG's phases.
+
+    Gives both gaits: ``gait`` from the footfalls (scuffs and stutters accounted for by
+    the CPG's stance phases, flagged in ``gait_quality``) and ``cpg_gait``, the same
+    naming applied to the CPG's own stance phases (``~Recording.swing``): the neural
+    gait. Fell or diverged sets are named ``fell`` in both.
+    """
     rec = rollout.recording
     return gait.analyze(
         rec.contact,
@@ -31,20 +37,10 @@ def analyze_rollout(rollout: Rollout, body: Body) -> gait.GaitAnalysis:
         trunk_pos=rec.trunk_pos,
         trunk_quat=rec.trunk_quat,
         loads=rec.load,
+        swing=rec.swing,
         leg_length=body.leg_length,
         fell=rollout.fell | rollout.diverged,
     )
-
-
-def analyze_cpg(rollout: Rollout) -> gait.GaitAnalysis:
-    """The same naming applied to the CPG's own stance phases (``~Recording.swing``): the neural gait.
-
-    Beside the footfall gait of :func:`analyze_rollout`: a clean CPG rhythm whose feet scuff
-    or stutter has a named neural gait where the footfalls read ``irregular``. Fell or
-    diverged sets are named ``fell`` here too.
-    """
-    return gait.analyze(~np.asarray(rollout.recording.swing), rollout.record_dt,
-                        fell=rollout.fell | rollout.diverged)
 
 
 def _plain(value: Any) -> Any:
@@ -74,17 +70,15 @@ def summarize(rollout: Rollout, body: Body) -> list[dict[str, Any]]:
     ``duty`` the duty factors in the same order. NaN becomes None.
     """
     analysis = analyze_rollout(rollout, body)
-    neural = analyze_cpg(rollout)
-    speed, cot = rollout.speed(), rollout.cost_of_transport()  # once, not per set
+    # Along the heading, from the analysis; the rollout's own only where there is no trunk.
+    speed = analysis.speed if np.any(np.isfinite(analysis.speed)) else rollout.speed()
+    cot = rollout.cost_of_transport()  # once, not per set
     rows = []
     for i, row in enumerate(analysis.records()):
         out: dict[str, Any] = {"set": i, "seed": int(rollout.seeds[i])}
-        out["gait"] = row["gait"]
-        out["cpg_gait"] = str(neural.gait[i])
-        out["gaits_agree"] = bool(neural.gait[i] == analysis.gait[i])
-        out["cpg_phase"] = _plain(neural.phase[i])
-        out["cpg_phase_spread"] = _plain(neural.phase_spread[i])
-        out["speed_mps"] = _plain(row.get("speed", speed[i]))
+        for key in ("gait", "gait_quality", "cpg_gait", "gaits_agree"):
+            out[key] = row[key]
+        out["speed_mps"] = _plain(speed[i])
         out["fell"] = bool(rollout.fell[i])
         out["fell_time"] = _plain(rollout.fell_time[i])
         out["diverged"] = bool(rollout.diverged[i])
@@ -127,17 +121,18 @@ def to_frame(rollout: Rollout, body: Body, analysis: gait.GaitAnalysis | None = 
     """One flat table row per set (pandas DataFrame): parameters, gait fields, flags, seed.
 
     Columns: every model parameter under its readable name, body parameters of the
-    variants, ``seed``, ``gait`` (from the footfalls), ``cpg_gait`` (from the CPG's stance
-    phases, :func:`analyze_cpg`), ``gaits_agree``, ``speed_mps``, ``froude``, ``duty_<leg>``,
+    variants, ``seed``, ``gait`` (from the footfalls), ``gait_quality`` (clean, or the
+    flags scuffing / stuttering / jittering joined by +), ``cpg_gait`` (from the CPG's
+    stance phases), ``gaits_agree``, ``speed_mps``, ``froude``, ``duty_<leg>``,
     ``phase_<leg>`` (LH, RF, RH relative to LF), ``phase_spread``, ``cpg_phase_<leg>``,
-    ``cpg_phase_spread``, ``stride_period``,
-    ``n_strides``, ``pitch_mean``, ``roll_mean``, ``tilt_LF_RH``, ``tilt_LH_RF``,
-    ``fell``, ``fell_time``, ``diverged``, ``diverged_time``.
+    ``cpg_phase_spread``, ``cpg_duty_<leg>``, ``cpg_stride_period``, ``scuff_rate``,
+    ``stutter_rate``, ``flight``, ``stride_period``, ``n_strides``, ``pitch_mean``,
+    ``roll_mean``, ``tilt_LF_RH``, ``tilt_LH_RF``, ``work_J``, ``cot``, ``fell``,
+    ``fell_time``, ``diverged``, ``diverged_time``. See :mod:`quadgait.gait`.
     """
     import pandas as pd
 
     a = analysis if analysis is not None else analyze_rollout(rollout, body)
-    neural = analyze_cpg(rollout)
     cols: dict[str, Any] = {}
     for f in PARAMETER_INFO:
         cols[f] = np.asarray([_decimal(v) for v in np.asarray(getattr(rollout.params, f))], np.float64)
@@ -145,8 +140,9 @@ def to_frame(rollout: Rollout, body: Body, analysis: gait.GaitAnalysis | None = 
         cols[name] = np.asarray(values, np.float64)
     cols["seed"] = rollout.seeds.astype(np.int64)
     cols["gait"] = a.gait.astype(str)
-    cols["cpg_gait"] = neural.gait.astype(str)
-    cols["gaits_agree"] = a.gait == neural.gait
+    cols["gait_quality"] = a.gait_quality.astype(str)
+    cols["cpg_gait"] = a.cpg_gait.astype(str)
+    cols["gaits_agree"] = a.gaits_agree.astype(bool)
     speed = a.speed if np.any(np.isfinite(a.speed)) else rollout.speed()
     cols["speed_mps"] = np.asarray(speed, np.float64)
     cols["froude"] = np.asarray(a.froude, np.float64)
@@ -156,8 +152,14 @@ def to_frame(rollout: Rollout, body: Body, analysis: gait.GaitAnalysis | None = 
         cols[f"phase_{leg}"] = a.phase[:, leg_index].astype(np.float64)
     cols["phase_spread"] = a.phase_spread.astype(np.float64)
     for leg_index, leg in enumerate(gait.LEGS[1:], start=1):
-        cols[f"cpg_phase_{leg}"] = neural.phase[:, leg_index].astype(np.float64)
-    cols["cpg_phase_spread"] = neural.phase_spread.astype(np.float64)
+        cols[f"cpg_phase_{leg}"] = a.cpg_phase[:, leg_index].astype(np.float64)
+    cols["cpg_phase_spread"] = a.cpg_phase_spread.astype(np.float64)
+    for leg_index, leg in enumerate(gait.LEGS):
+        cols[f"cpg_duty_{leg}"] = a.cpg_duty[:, leg_index].astype(np.float64)
+    cols["cpg_stride_period"] = a.cpg_stride_period.astype(np.float64)
+    cols["scuff_rate"] = a.scuff_rate.astype(np.float64)
+    cols["stutter_rate"] = a.stutter_rate.astype(np.float64)
+    cols["flight"] = a.flight.astype(np.float64)
     cols["stride_period"] = a.stride_period.astype(np.float64)
     cols["n_strides"] = a.n_strides.astype(np.int64)
     cols["pitch_mean"] = a.pitch_mean.astype(np.float64)

@@ -36,6 +36,10 @@ def _run_main(capsys, argv):
         (["run", "--bogus"], "No such option"),
         (["run", "--start", "gallop"], "Invalid value for '--start'"),
         (["run", "--engine", "warp"], "Invalid value for '--engine'"),
+        (["search", "--vary", "k2=0:0.1", "--target", "1", "--gait-source", "feet", "--out", "x"],
+         "Invalid value for '--gait-source'"),
+        (["plot", "heatmap", "nowhere", "--x", "k2", "--y", "s", "--gait-source", "neural"],
+         "Invalid value for '--gait-source'"),
         (["run", "--set", "Kv_knee_st=400"], "Kv_knee_st=400, Kp_knee_st=1970 are past the explicit PD limit"),
     ],
 )
@@ -75,6 +79,9 @@ def test_run_json_through_the_entry_point(tmp_path):
     assert len(row["duty"]) == 4 and all(0 < d < 1 for d in row["duty"])
     assert len(row["phase"]) == 4 and row["phase"][0] == 0.0
     assert row["gait"] == "trot"  # Table 1 on the bundled body, 1.5 s analysed
+    assert row["cpg_gait"] == "trot" and row["gaits_agree"] is True
+    assert row["gait_quality"] in ("clean", "stuttering", "scuffing", "jittering") or "+" in row["gait_quality"]
+    assert 0 <= row["scuff_rate"] <= 1.5 and 0 <= row["stutter_rate"] <= 1.5 and 0 <= row["flight"] < 1
     assert row["params"]["load_feedback_gain"] == pytest.approx(0.08)
     prov = row["provenance"]
     assert prov["quadgait"] and len(prov["model_sha256"]) == 64
@@ -126,6 +133,28 @@ def test_printed_phases_wrap_around_the_stride():
     assert _circular(0.998) == 0.0  # lands with LF: printed 0.00, not 1.00
     assert _circular(0.504) == 0.5 and _circular(0.0) == 0.0
     assert _circular(None) is None
+
+
+def test_run_prints_both_gaits(capsys):
+    code, out, err = _run_main(capsys, RUN)
+    assert code == 0, err
+    gait_line = next(line for line in out.splitlines() if line.startswith("gait "))
+    assert "trot (footfalls, " in gait_line and "CPG trot (its stance phases: 0.00 0.5" in gait_line
+    assert any(line.startswith("contacts  scuffs ") and "per swing" in line for line in out.splitlines())
+
+
+def test_sweep_prints_and_plots_both_gaits(capsys, tmp_path):
+    out = tmp_path / "s"
+    code, text, err = _run_main(capsys, ["sweep", "--axis", "k2=0,0.08", "--axis", "s=1.6,1.71", "--duration", "1",
+                                         "--out", str(out), "--engine", "mujoco", "--quiet"])
+    assert code == 0, err
+    assert "CPG gaits (from the CPG's stance phases): " in text and "footfall quality: " in text
+    plots = sorted(p.name for p in (out / "_plots").iterdir())
+    name = "heatmap_load_feedback_gain_descending_drive"
+    assert plots == [f"{name}.png", f"{name}_cpg.png"]
+    code, text, err = _run_main(capsys, ["plot", "heatmap", str(out), "--x", "s", "--y", "k2", "--gait-source", "cpg"])
+    assert code == 0, err
+    assert (out / "_plots" / "heatmap_s_k2_cpg.png").exists()
 
 
 def test_run_engine_mujoco_json(capsys):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 
 import jax
 import jax.numpy as jnp
@@ -311,36 +312,24 @@ def test_controller_jits_with_constant_parameters():
 
 def test_the_neural_gait_is_reported_beside_the_footfall_gait(batch4):
     """cpg_gait names the CPG's own stance phases (~swing) with the same rules; fell sets are fell in both."""
-    from quadgait.summary import analyze_cpg, summarize, to_frame
+    from quadgait.summary import analyze_rollout, summarize, to_frame
 
     body = B.default_body()
-    neural = analyze_cpg(batch4)
-    assert neural.gait[0] == "trot" and neural.gait[3] == "fell"
+    a = analyze_rollout(batch4, body)
+    assert a.cpg_gait[0] == "trot" and a.cpg_gait[3] == "fell" and a.gait_quality[3] == ""
     # A CPG in the textbook trot: LF with RH, LH with RF, half a stride apart.
-    np.testing.assert_allclose(neural.phase[0, 1:], [0.5, 0.5, 0.0], atol=0.06)
+    np.testing.assert_allclose(a.cpg_phase[0, 1:], [0.5, 0.5, 0.0], atol=0.06)
+    assert a.gait_quality[0] in ("clean", "stuttering", "scuffing", "jittering") or "+" in a.gait_quality[0]
     rows = summarize(batch4, body)
     assert rows[0]["cpg_gait"] == "trot" and rows[0]["gaits_agree"] is True
+    assert rows[0]["gait_quality"] == a.gait_quality[0]
+    json.dumps(rows)  # plain
     frame = to_frame(batch4, body)
-    for col in ("cpg_gait", "gaits_agree", "cpg_phase_LH", "cpg_phase_RF", "cpg_phase_RH", "cpg_phase_spread"):
+    for col in ("cpg_gait", "gaits_agree", "gait_quality", "cpg_phase_LH", "cpg_phase_RF", "cpg_phase_RH",
+                "cpg_phase_spread", "cpg_duty_LF", "cpg_stride_period", "scuff_rate", "stutter_rate", "flight"):
         assert col in frame.columns, col
     assert list(frame.gaits_agree) == [g == c for g, c in zip(frame.gait, frame.cpg_gait)]
-
-
-def test_cpg_gait_of_a_synthetic_canter_pattern():
-    """CPG stance phases of a canter (LF 0, LH 0.6, RF 0.6, RH 0.15 of a 0.3 s stride: the diagonal LH-RF together)
-    get the canter name that the footfall rules give the same pattern as contacts."""
-    from quadgait.summary import analyze_cpg
-
-    dt, period, T = 0.002, 0.3, 1500
-    t = np.arange(T) * dt
-    phase = np.asarray([0.0, 0.6, 0.6, 0.15])
-    stance = ((t[:, None] / period - phase[None, :]) % 1.0) < 0.5
-
-    class _R:  # the fields analyze_cpg reads
-        recording = type("Rec", (), {"swing": ~stance[None]})()
-        record_dt = dt
-        fell = np.zeros(1, bool)
-        diverged = np.zeros(1, bool)
-
-    name = analyze_cpg(_R()).gait[0]
-    assert name.startswith("canter_") and name == gait.analyze(stance, dt).gait[0]
+    # The CPG's own phases analysed as if they were footfalls give the same name.
+    rec = batch4.recording
+    assert gait.analyze(~np.asarray(rec.swing), batch4.record_dt, fell=batch4.fell | batch4.diverged).gait.tolist() \
+        == a.cpg_gait.tolist()

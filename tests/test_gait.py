@@ -409,10 +409,17 @@ def _timing(B=10_000, T=2500):
     base = np.stack([synth(CANONICAL["trot"][0], duty=0.45, period=0.28 + 0.01 * k,
                            offset=0.03 * k, jitter=0.003, seed=k, duration=T * DT)
                      for k in range(50)])
-    c = np.ascontiguousarray(base[rng.integers(0, 50, B)])
+    pick = rng.integers(0, 50, B)
+    c = np.ascontiguousarray(base[pick])
+    stance = np.stack([synth(CANONICAL["trot"][0], duty=0.6, period=0.28 + 0.01 * k, offset=0.03 * k - 0.02,
+                             seed=k, duration=T * DT) for k in range(50)])
+    swing = np.ascontiguousarray(~stance[pick])
     t = time.perf_counter()
     a = G.analyze(c, DT)
     t1 = time.perf_counter() - t
+    t = time.perf_counter()
+    G.analyze(c, DT, swing=swing)
+    t_cpg = time.perf_counter() - t
     pos = np.zeros((B, T, 3), np.float32)
     pos[..., 0] = np.arange(T) * DT
     quat = np.zeros((B, T, 4), np.float32)
@@ -421,8 +428,8 @@ def _timing(B=10_000, T=2500):
     G.analyze(c, DT, trunk_pos=pos, trunk_quat=quat)
     t2 = time.perf_counter() - t
     names, counts = np.unique(a.gait, return_counts=True)
-    print(f"analyze {c.shape}: contacts only {t1:.2f} s, with trunk {t2:.2f} s; "
-          f"{dict(zip(names.tolist(), counts.tolist()))}")
+    print(f"analyze {c.shape}: contacts only {t1:.2f} s, with the CPG's phases {t_cpg:.2f} s "
+          f"({t_cpg / t1:.2f}x), with trunk {t2:.2f} s; {dict(zip(names.tolist(), counts.tolist()))}")
 
 
 if __name__ == "__main__":
@@ -446,3 +453,154 @@ def test_toe_scuffs_in_mid_swing_are_not_footfalls():
     # A real stance of 60 ms survives.
     short = synth(CANONICAL["trot"][0], duty=0.2)  # 60 ms stances at a 0.3 s stride
     assert G.analyze(short, DT).gait[0] == "trot"
+
+
+# --- the neural gait and contact quality (footfalls read against the CPG's phases) ---------
+def _stance_of(name, period=0.3, **kw):
+    """CPG stance phases [T, 4] of a canonical pattern: the same timing as its footfalls."""
+    return pattern(name, period=period, **kw)
+
+
+def _with_stutters(stance, gap_s=0.016, at=0.4):
+    """Each stance of each leg broken by one lift of gap_s at fraction ``at`` of the stance."""
+    c = stance.copy()
+    for j in range(4):
+        starts, lengths = _runs_of(stance[:, j])
+        for s, n in zip(starts, lengths):
+            k = s + int(at * n)
+            c[k:k + int(round(gap_s / DT)), j] = False
+    return c
+
+
+def _with_scuffs(stance, contact_s=0.040, contacts=None):
+    """A contact of contact_s in the middle of each swing of each leg (longer than MIN_STANCE_S),
+    added to ``contacts`` (default: the stance itself)."""
+    c = (stance if contacts is None else contacts).copy()
+    for j in range(4):
+        starts, lengths = _runs_of(~stance[:, j])
+        for s, n in zip(starts, lengths):
+            k = s + n // 2 - int(round(contact_s / DT)) // 2
+            c[k:k + int(round(contact_s / DT)), j] = True
+    return c
+
+
+def _runs_of(col):
+    """(start, length) of the True runs of a 1-D bool array that lie inside it."""
+    d = np.diff(np.concatenate([[0], col.astype(np.int8), [0]]))
+    starts, ends = np.flatnonzero(d == 1), np.flatnonzero(d == -1)
+    inside = (starts > 0) & (ends < col.size)
+    return starts[inside], (ends - starts)[inside]
+
+
+@pytest.mark.parametrize("name", ["trot", "walk_lateral", "canter_left", "gallop_transverse_right", "bound"])
+def test_scuffs_and_stutters_keep_the_base_gait_with_a_flag(name):
+    """Footfalls that stutter in every stance and scuff in every swing are named as their base
+    gait, flagged; without the CPG's phases the same footfalls are irregular."""
+    stance = _stance_of(name)
+    base = G.analyze(stance, DT)
+    assert base.gait[0] == name
+    stutter = _with_stutters(stance)
+    scuff = _with_scuffs(stance)
+    both = _with_scuffs(stance, contacts=_with_stutters(stance))
+    for contacts, flag in ((stutter, "stuttering"), (scuff, "scuffing"), (both, "scuffing+stuttering")):
+        assert G.analyze(contacts, DT).gait[0] == "irregular"  # extra footfalls, as before
+        a = G.analyze(contacts, DT, swing=~stance)
+        assert a.gait[0] == name and a.cpg_gait[0] == name and a.gaits_agree[0]
+        assert a.gait_quality[0] == flag
+        np.testing.assert_allclose(a.phase[0], base.phase[0], atol=1e-9)
+    a = G.analyze(both, DT, swing=~stance)
+    np.testing.assert_allclose(a.scuff_rate[0], 1.0, atol=0.05)  # one per swing
+    np.testing.assert_allclose(a.stutter_rate[0], 1.0, atol=0.05)  # one per stance
+    clean = G.analyze(stance, DT, swing=~stance)
+    assert clean.gait_quality[0] == "clean" and clean.scuff_rate[0] == 0 and clean.stutter_rate[0] == 0
+
+
+@pytest.mark.parametrize("name", ALL_PATTERNS)
+def test_cpg_gait_of_canonical_phase_patterns(name):
+    """The CPG gait of canonical stance phases is their name, whatever the feet do."""
+    stance = _stance_of(name, period=0.35, offset=0.05)
+    feet = np.zeros_like(stance)  # no footfall at all: the footfall gait is standing
+    a = G.analyze(feet, DT, swing=~stance)
+    assert a.cpg_gait[0] == name
+    assert a.gait[0] == "standing" and not a.gaits_agree[0]
+    np.testing.assert_allclose(a.cpg_duty[0], CANONICAL[name][1], atol=0.01)
+    np.testing.assert_allclose(a.cpg_stride_period[0], 0.35, atol=1e-6)
+
+
+def test_no_cpg_rhythm_stays_irregular():
+    """Legs whose CPGs run at different frequencies have no neural gait; footfalls that follow
+    them (even with scuffs) stay irregular, and no quality flag makes them a gait."""
+    T = 2500
+    t = np.arange(T) * DT
+    periods = np.asarray([0.30, 0.37, 0.30, 0.43])
+    stance = ((t[:, None] / periods[None, :]) % 1.0) < 0.5
+    a = G.analyze(_with_scuffs(stance), DT, swing=~stance)
+    assert a.cpg_gait[0] == "irregular" and a.gait[0] == "irregular"
+    assert "jittering" not in a.gait_quality[0]
+
+
+def test_jittered_touchdowns_locked_to_a_cpg_rhythm_are_named_and_flagged():
+    """Touchdowns that land 0-60 ms after their CPG's stance onset (a phase spread above
+    PHASE_SPREAD_MAX) around a clean CPG trot: irregular from the footfalls alone, a trot
+    flagged jittering when read against the CPG; too much scatter stays irregular."""
+    stance = _stance_of("trot", period=0.3, duty=0.6)
+    rng = np.random.default_rng(1)
+
+    def delayed(max_delay_s):
+        c = stance.copy()
+        for j in range(4):
+            starts, lengths = _runs_of(stance[:, j])
+            for s in starts:
+                c[s:s + int(rng.integers(0, int(max_delay_s / DT) + 1)), j] = False
+        return c
+
+    jittered = delayed(0.060)
+    alone = G.analyze(jittered, DT)
+    assert alone.gait[0] == "irregular" and G.PHASE_SPREAD_MAX < alone.phase_spread[0] < G.LOCKED_SPREAD_MAX
+    a = G.analyze(jittered, DT, swing=~stance)
+    assert a.gait[0] == "trot" and a.gait_quality[0] == "jittering"
+    scattered = delayed(0.170)  # up to most of a stance late
+    b = G.analyze(scattered, DT, swing=~stance)
+    assert b.phase_spread[0] > G.LOCKED_SPREAD_MAX and b.gait[0] == "irregular" and b.cpg_gait[0] == "trot"
+
+
+def test_cpg_flicker_is_debounced():
+    """Swing flags that flip for 2-6 ms around the CPG's switches do not change the neural gait."""
+    stance = _stance_of("walk_diagonal")
+    flicker = stance.copy()
+    rng = np.random.default_rng(2)
+    for j in range(4):
+        for s in np.flatnonzero(np.diff(stance[:, j].astype(int)) != 0):
+            k = s + int(rng.integers(2, 6))
+            flicker[k:k + int(rng.integers(1, 4)), j] ^= True
+    a = G.analyze(stance, DT, swing=~flicker)
+    assert a.cpg_gait[0] == "walk_diagonal" and a.gait[0] == "walk_diagonal"
+    assert a.gait_quality[0] == "clean"
+
+
+def test_flight_fraction():
+    """A pronk with duty 0.3 is in the air 70 % of its strides; a walk never."""
+    np.testing.assert_allclose(G.analyze(pattern("pronk"), DT).flight[0], 0.7, atol=0.01)
+    assert G.analyze(pattern("walk_lateral"), DT).flight[0] == 0.0
+
+
+def test_without_cpg_phases_the_neural_fields_are_empty():
+    a = G.analyze(pattern("trot"), DT)
+    assert a.cpg_gait[0] == "" and a.gait_quality[0] == "" and not a.gaits_agree[0]
+    assert np.isnan(a.cpg_phase).all() and np.isnan(a.scuff_rate[0])
+    json.dumps(a.row(0))
+
+
+def test_thresholds_are_configuration():
+    """A threshold moved by name or in a Thresholds changes the naming; a wrong name is refused."""
+    near = synth((0.0, 0.36, 0.52, 0.89), duty=0.6)  # LF and RH 0.11 apart: a walk, a canter if 0.12 is together
+    assert G.analyze(near, DT).gait[0] == "walk_diagonal"
+    assert G.analyze(near, DT, together=0.12).gait[0] == "canter_left"
+    assert G.analyze(near, DT, thresholds=G.Thresholds(together=0.12)).gait[0] == "canter_left"
+    with pytest.raises(TypeError, match="unknown threshold 'togther'"):
+        G.analyze(near, DT, togther=0.12)
+
+
+def test_swing_shape_is_checked():
+    with pytest.raises(ValueError, match="swing"):
+        G.analyze(pattern("trot"), DT, swing=np.zeros((10, 4), bool))

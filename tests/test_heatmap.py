@@ -444,3 +444,54 @@ def test_speed_names_the_speed_command_axis():
 
     df = pd.DataFrame({"speed_command": [0.5, 1.0], "gait": ["trot", "trot"], "speed_mps": [0.5, 1.0]})
     assert H.resolve_column(df, "speed") == "speed_command"
+
+
+# --- the neural gait --------------------------------------------------------------
+def _with_cpg(df):
+    """The frame with a CPG gait (trot everywhere but where it fell) and contact flags."""
+    out = df.copy()
+    out["cpg_gait"] = np.where(out["gait"] == "fell", "fell", "trot")
+    out["gait_quality"] = np.where(out["load_feedback_gain"] >= 0.06, "stuttering", "clean")
+    return out
+
+
+def test_heatmap_colours_by_either_gait_and_marks_disagreements(tmp_path):
+    df = _with_cpg(frame())
+    fig = H.heatmap(df, "k2", "s", path=tmp_path / "f.png")
+    ax = fig.axes[0]
+    assert_colour(ax, 0.06, 1.6, "walk_lateral")
+    assert "footfall gait" in fig._suptitle.get_text()
+    labels = legend_labels(fig)
+    assert "CPG gait differs" in labels and "feet stutter / scuff" in labels
+    crosses = [ln for ln in ax.get_lines() if ln.get_marker() == "x"]
+    assert len(crosses) == 1
+    # One cross per walk cell: k2 in {0.06, 0.08, 0.1} x s (less the two fell cells).
+    assert len(crosses[0].get_xdata()) == 3 * 4 - 2
+    fig = H.heatmap(df, "k2", "s", gait_source="cpg", path=tmp_path / "c.png")
+    ax = fig.axes[0]
+    assert_colour(ax, 0.06, 1.6, "trot") and assert_colour(ax, 0.1, 1.8, "fell")
+    assert "CPG (neural) gait" in fig._suptitle.get_text()
+    assert "footfall gait differs" in legend_labels(fig)
+    fig = H.heatmap(df, "k2", "s", marks=False)
+    assert not [ln for ln in fig.axes[0].get_lines() if ln.get_marker() in ("x", "v")]
+    assert "CPG gait differs" not in legend_labels(fig)
+
+
+def test_heatmap_gait_source_errors():
+    with pytest.raises(QuadgaitError, match="gait_source must be one of footfall, cpg"):
+        H.heatmap(_with_cpg(frame()), "k2", "s", gait_source="feet")
+    with pytest.raises(QuadgaitError, match="no 'cpg_gait' column"):
+        H.heatmap(frame(), "k2", "s", gait_source="cpg")
+    with pytest.raises(QuadgaitError, match="no 'cpg_gait' column"):
+        H.profile(frame(), "k2", gait_source="cpg")
+
+
+def test_profile_by_the_neural_gait():
+    fig = H.profile(_with_cpg(frame()), "k2", select={"s": 1.6}, gait_source="cpg")
+    assert "CPG (neural) gait" in fig._suptitle.get_text() and "walk_lateral" not in legend_labels(fig)
+
+
+def test_cli_gait_sources_match_the_library():
+    from quadgait import cli
+
+    assert tuple(cli.GAIT_SOURCE_CHOICES) == tuple(H.GAIT_SOURCES)

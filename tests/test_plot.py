@@ -74,3 +74,27 @@ def test_no_pyplot_state():
     P.gait_diagram(trot(), DT)
     plt = sys.modules.get("matplotlib.pyplot")
     assert plt is None or plt.get_fignums() == []
+
+
+def test_gait_diagram_with_the_cpg_stance_and_marks(tmp_path):
+    """With the CPG's swing phases: a grey CPG bar collection per leg under the footfalls, the
+    stutters (lifts inside a CPG stance) as red triangles, scuffs as outlined bars."""
+    stance = trot(duration=2.0)
+    c = stance.copy()
+    c[np.flatnonzero(np.diff(stance[:, 0].astype(int)) == 1)[2] + 30:][:8, 0] = False  # one stutter of LF
+    swing_mid = np.flatnonzero(~stance[:, 1])
+    c[swing_mid[len(swing_mid) // 2]:][:20, 1] = True  # one scuff of LH
+    row = G.analyze(c, DT, swing=~stance).row(0)
+    fig = P.gait_diagram(c, DT, analysis_row=row, swing=~stance, path=tmp_path / "g.png")
+    ax = fig.axes[0]
+    filled = [coll for coll in ax.collections if len(coll.get_facecolor())]
+    grey = [coll for coll in filled if tuple(coll.get_facecolor()[0]) == pytest.approx(to_rgba(P.CPG_COLOR))]
+    assert len(grey) == 4
+    tri = [ln for ln in ax.get_lines() if ln.get_marker() == "v"]
+    assert len(tri) == 1 and len(tri[0].get_xdata()) == 1
+    outlined = [coll for coll in ax.collections if not len(coll.get_facecolor()) or coll.get_facecolor()[0][3] == 0]
+    assert len(outlined) == 1
+    assert "CPG: trot" in ax.get_title() and "footfalls: trot" in ax.get_title()
+    assert fig.legends
+    with pytest.raises(ValueError, match="swing must have the shape"):
+        P.gait_diagram(c, DT, swing=~stance[:-1])

@@ -118,3 +118,21 @@ def test_objectives_compose():
         se.parse_objective("speed++regular", 1.0)
     with pytest.raises(se.SearchError, match="must be a speed in m/s"):
         se.parse_objective("speed:quick")
+
+
+def test_objectives_can_target_the_neural_gait():
+    """With gait_source='cpg' every objective reads cpg_gait and cpg_phase_spread instead."""
+    t = pd.DataFrame({"speed_mps": [1.0, 1.0], "fell": [False, False], "diverged": [False, False],
+                      "gait": ["irregular", "trot"], "phase_spread": [0.3, 0.02],
+                      "cpg_gait": ["trot", "canter_left"], "cpg_phase_spread": [0.01, 0.04], "cot": [0.5, 0.5]})
+    np.testing.assert_allclose(se.score(t, "gait:trot"), [1.3, 0.02])
+    np.testing.assert_allclose(se.score(t, "gait:trot", gait_source="cpg"), [0.01, 1.04])
+    np.testing.assert_allclose(se.score(t, "regular", gait_source="cpg"), [0.01, 0.04])
+    assert list(t["gait"]) == ["irregular", "trot"]  # the caller's table is left as it was
+    with pytest.raises(se.SearchError, match="gait source must be one of footfall, cpg"):
+        se.score(t, "regular", gait_source="neural")
+    with pytest.raises(se.SearchError, match="no 'cpg_gait' column"):
+        se.score(t.drop(columns="cpg_gait"), "regular", gait_source="cpg")
+    with pytest.raises(se.SearchError, match="--gait-source must be one of"):
+        se.SearchSpec(vary=(se.parse_vary("k2=0:0.1"),), target=1.0, gait_source="x").validate()
+    assert set(se.GAIT_SOURCES) == {"footfall", "cpg"}

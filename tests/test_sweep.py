@@ -207,10 +207,13 @@ def test_sweep_file_gives_the_same_spec_as_flags(tmp_path):
         sw.spec_from_file(f)
 
 
-def test_two_axis_sweep_writes_its_heatmap(finished):
-    plots = list((finished / sw.PLOTS).glob("heatmap_*.png"))
-    assert [p.name for p in plots] == ["heatmap_load_feedback_gain_descending_drive.png"]
-    assert plots[0].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and plots[0].stat().st_size > 5000
+def test_two_axis_sweep_writes_its_heatmaps(finished):
+    """One heatmap coloured by the footfall gait, one by the CPG's (the neural) gait."""
+    plots = sorted((finished / sw.PLOTS).glob("heatmap_*.png"))
+    name = "heatmap_load_feedback_gain_descending_drive"
+    assert [p.name for p in plots] == [f"{name}.png", f"{name}_cpg.png"]
+    for p in plots:
+        assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and p.stat().st_size > 5000
 
 
 def test_plot_heatmap_command(finished, capsys, tmp_path):
