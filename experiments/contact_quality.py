@@ -93,18 +93,17 @@ def durations(d) -> dict:
     cpg_raw = G._encode(s4.reshape(rows))
     deb = G._debounce_runs(raw, G._samples(G.DEBOUNCE_S, dt))
     cpg = G._debounce_runs(cpg_raw, G._samples(G.DEBOUNCE_S, dt))
-    k = np.searchsorted(cpg.flat_start(), deb.flat_start(), side="right") - 1
-    within = cpg.flat_start()[k] + cpg.length[k] >= deb.flat_start() + deb.length
+    scuff, stutter, _ = G._against_cpg(deb, cpg)  # the analysis's own rules
     ms = lambda r, m: r.length[m] * dt * 1e3  # noqa: E731
     ins, dins = raw.inside(), deb.inside()
     return {
         "raw contacts": ms(raw, ins & raw.value), "raw gaps": ms(raw, ins & ~raw.value),
         "CPG stances (raw)": ms(cpg_raw, cpg_raw.inside() & cpg_raw.value),
         "CPG swings (raw)": ms(cpg_raw, cpg_raw.inside() & ~cpg_raw.value),
-        "contacts in a CPG stance": ms(deb, dins & deb.value & ~(within & ~cpg.value[k])),
-        "scuffs (contacts inside one CPG swing)": ms(deb, dins & deb.value & within & ~cpg.value[k]),
-        "stutter gaps (inside one CPG stance)": ms(deb, dins & ~deb.value & within & cpg.value[k]),
-        "swing gaps": ms(deb, dins & ~deb.value & ~(within & cpg.value[k])),
+        "contacts in a CPG stance": ms(deb, dins & deb.value & ~scuff),
+        "scuffs (contacts inside one CPG swing)": ms(deb, scuff),
+        "stutter gaps (inside one CPG stance)": ms(deb, stutter),
+        "swing gaps": ms(deb, dins & ~deb.value & ~stutter),
     }
 
 

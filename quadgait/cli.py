@@ -306,14 +306,17 @@ def demo(out_dir, quiet, engine) -> None:
 @click.option("--vary", "vary_texts", multiple=True, metavar="NAME=LO:HI",
               help="A searched parameter (model or body) with its bounds. Repeatable.")
 @click.option("--objective", default="speed", show_default=True,
-              help="What to minimise: speed, gait, cot, max_speed, regular, or a sum such as speed+regular "
-                   "or speed:1.5+gait:trot.")
-@click.option("--target", default=None, help="Speed in m/s (speed, cot) or a gait name (gait).")
+              help="What to minimise: speed, gait, pattern, cot, max_speed, regular, or a sum such as "
+                   "speed+regular or speed:1.5+pattern:canter.")
+@click.option("--target", default=None,
+              help="Speed in m/s (speed, cot), a gait name (gait) or a gait or family name (pattern: canter, ...).")
 @click.option("--gait-source", type=click.Choice(GAIT_SOURCE_CHOICES), default="footfall", show_default=True,
               help="Which gait the objective reads: footfall or cpg (the neural gait).")
 @click.option("--generations", type=int, default=10, show_default=True)
 @click.option("--population", type=int, default=12, show_default=True)
 @click.option("--seeds", type=int, default=1, show_default=True, help="CPG starts per candidate.")
+@click.option("--holdout", type=int, default=4, show_default=True,
+              help="Held-out CPG starts the best candidate is re-scored on before best.toml is written (0: none).")
 @click.option("--aggregate", type=click.Choice(["worst", "mean"]), default="worst", show_default=True,
               help="Score of a candidate over its starts.")
 @click.option("--seed", type=int, default=0, show_default=True)
@@ -330,8 +333,9 @@ def demo(out_dir, quiet, engine) -> None:
 @click.option("--out", "out_dir", required=True, metavar="DIR", help="Output directory.")
 @click.option("--overwrite", is_flag=True, help="Replace a different search in --out.")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
-def search(vary_texts, objective, target, gait_source, generations, population, seeds, aggregate, seed, sigma, assignments,
-           params_file, duration, window, start, load_signal, model_file, engine, out_dir, overwrite, quiet) -> None:
+def search(vary_texts, objective, target, gait_source, generations, population, seeds, holdout, aggregate, seed, sigma,
+           assignments, params_file, duration, window, start, load_signal, model_file, engine, out_dir, overwrite,
+           quiet) -> None:
     """CMA-ES search over parameters; the best set is written to OUT/best.toml."""
     from tqdm import tqdm
 
@@ -346,7 +350,8 @@ def search(vary_texts, objective, target, gait_source, generations, population, 
         window = _default_window(duration)
     spec = se.SearchSpec(
         vary=tuple(se.parse_vary(t) for t in vary_texts), objective=objective, target=target,
-        gait_source=gait_source, aggregate=aggregate, generations=generations, population=population, seeds=seeds, seed=seed,
+        gait_source=gait_source, aggregate=aggregate, generations=generations, population=population, seeds=seeds,
+        holdout=holdout, seed=seed,
         sigma=sigma, overrides=tuple(sorted(model_over.items())), body_overrides=tuple(sorted(body_over.items())),
         duration=duration, window=window, start=start, load_signal=load_signal, model=model_file, engine=engine,
     ).validate()
@@ -367,7 +372,8 @@ def search(vary_texts, objective, target, gait_source, generations, population, 
     bar.close()
     best = ", ".join(f"{k}={v:.5g}" for k, v in report.best.items())
     click.echo(f"search: {report.generations_done} generations ({report.generations_run} run now, "
-               f"{report.wall_s:.1f} s); start score {report.start_score:.4g}, best {report.best_score:.4g}")
+               f"{report.wall_s:.1f} s); start score {report.start_score:.4g}, best {report.best_score:.4g} on the "
+               f"search's starts, {report.holdout_score:.4g} on {spec.holdout} held-out starts")
     click.echo(f"best: {best}")
     click.echo(f"params: {Path(out_dir) / 'best.toml'} (quadgait run --params / quadgait sweep --params)")
 

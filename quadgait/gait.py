@@ -72,14 +72,16 @@ The neural gait and contact quality (when the CPG's swing phases are given)
 ``analyze(..., swing=Recording.swing)`` reads the footfalls against the CPG's rhythm
 (docs/gait_analysis.md gives the data behind each rule and threshold):
 
-a. The CPG's stance phases (``~swing``) are debounced like the contacts (step 1): its
-   swing flag flickers for 2-6 ms around some switches.
+a. The CPG's stance phases (``~swing``) are debounced like the contacts (the persistence
+   filter of step 1, not its ``MIN_STANCE_S`` drop): its swing flag flickers for 2-10 ms
+   at times.
 b. Scuff: a debounced contact lying wholly inside one CPG swing; it becomes swing.
-   Stutter: a gap lying wholly inside one CPG stance (the foot lifts and lands again
+   Stutter: a gap lying strictly inside one CPG stance (the foot lifts and lands again
    while its CPG stays in stance); it is filled, so the stance is one footfall. Runs cut
    by the recording's ends are neither. Then ``MIN_STANCE_S`` applies as in step 1.
    ``scuff_rate`` = scuffs per whole CPG swing, ``stutter_rate`` = stutters per whole
-   CPG stance (all four legs).
+   CPG stance (all four legs; marks in CPG phases cut by the recording's ends count in
+   neither).
 c. ``cpg_gait``: steps 2-5 applied to the CPG's stance phases (stance onset = the CPG's
    touchdown), with the same thresholds; ``cpg_phase``, ``cpg_phase_spread``,
    ``cpg_duty``, ``cpg_stride_period`` as for the footfalls.
@@ -91,7 +93,8 @@ d. Locked footfalls: where the CPG's own pattern is named (not irregular, standi
 e. ``gait_quality``: ``clean``, or the raised flags joined by ``+``: ``scuffing``
    (``scuff_rate >= QUALITY_RATE``), ``stuttering`` (``stutter_rate >= QUALITY_RATE``),
    ``jittering`` (named by rule d only); "" for fell sets or without the CPG's phases.
-   ``gaits_agree``: ``gait == cpg_gait``. So ``irregular`` with a named ``cpg_gait``
+   ``gaits_agree``: ``gait == cpg_gait`` (the same name, ``irregular`` and ``fell``
+   included). So ``irregular`` with a named ``cpg_gait``
    means a clean neural rhythm the feet do not follow; ``irregular`` in both, no rhythm.
 
 ``flight``: the fraction of the LF strides' span (the whole recording without strides)
@@ -142,8 +145,8 @@ TILT_NAMES = ("level", "up", "down")
 # --- thresholds -----------------------------------------------------------------
 # Contact/gap runs shorter than this are chatter: MuJoCo touchdown bounces last a few
 # ms, while the shortest stances seen in this model are ~36 ms (DESIGN.md). Applied to the
-# CPG's phases too, whose flicker (2-10 ms) it separates from their real phases (>= 12 ms
-# for all but 41 of 127,291); +/-50 % changes no name (docs/gait_analysis.md).
+# CPG's phases too, whose flicker (313 runs of 2-10 ms) it separates from their real phases
+# (41 runs of 12-60 ms, 127,291 longer); +/-50 % changes no name (docs/gait_analysis.md).
 DEBOUNCE_S = 0.012
 # Contacts shorter than this (after debouncing) are toe scuffs in mid-swing, not
 # footfalls: scuffs last < 30 ms in this model, real stances >= 60 ms even at a 0.2 s
@@ -211,6 +214,20 @@ class Thresholds:
 
 
 THRESHOLDS = Thresholds()
+
+# Which gait a table's reader (a plot, an objective) takes: the footfalls' or the CPG's.
+GAIT_SOURCES = ("footfall", "cpg")
+
+
+def source_columns(source: str) -> dict[str, str]:
+    """The result-table columns (:func:`quadgait.summary.to_frame`) holding a gait source's
+    fields, by the footfall column's name: ``gait``, ``phase_spread``, ``phase_<leg>`` and
+    ``duty_<leg>`` (``"cpg"``: ``cpg_gait``, ``cpg_phase_spread``, ...)."""
+    if source not in GAIT_SOURCES:
+        raise ValueError(f"gait source must be one of {', '.join(GAIT_SOURCES)}, got {source!r}")
+    names = ["gait", "phase_spread"] + [f"phase_{leg}" for leg in LEGS[1:]] + [f"duty_{leg}" for leg in LEGS]
+    prefix = "" if source == "footfall" else "cpg_"
+    return {n: prefix + n for n in names}
 
 
 # --- small helpers ----------------------------------------------------------------
@@ -320,25 +337,30 @@ def _drop_short_contacts(r: _Runs, n: int) -> _Runs:
 
 
 class _Quality(NamedTuple):
-    """Per row [N]: contacts in a CPG swing (scuffs), gaps in a CPG stance (stutters), CPG runs."""
+    """Per row [N]: scuffs and stutters in whole CPG phases, and the whole CPG phases."""
 
     scuffs: np.ndarray
     stutters: np.ndarray
-    stances: np.ndarray
-    swings: np.ndarray
+    whole_stances: np.ndarray
+    whole_swings: np.ndarray
 
 
 def _against_cpg(r: _Runs, stance: _Runs):
-    """Masks over the runs of ``r``: scuffs (contacts lying wholly inside one CPG swing) and
-    stutters (gaps lying wholly inside one CPG stance); runs cut by the recording's ends are
-    neither."""
+    """Masks over the runs of ``r``: scuffs (contacts lying wholly inside one CPG swing),
+    stutters (gaps lying strictly inside one CPG stance, so that the contacts on both sides
+    touch that stance), and whether the CPG phase holding the run is whole (not cut by the
+    recording's ends). Runs cut by the recording's ends are neither scuff nor stutter."""
     if r.value.size == 0:
-        return np.zeros(0, bool), np.zeros(0, bool)
+        z = np.zeros(0, bool)
+        return z, z, z
     s_start = stance.flat_start()
     a = r.flat_start()
     k = np.searchsorted(s_start, a, side="right") - 1
-    inside = r.inside() & (s_start[k] + stance.length[k] >= a + r.length)  # in one CPG run
-    return inside & r.value & ~stance.value[k], inside & ~r.value & stance.value[k]
+    s_end = s_start[k] + stance.length[k]
+    in_one_phase = r.inside() & (s_end >= a + r.length)
+    scuff = in_one_phase & r.value & ~stance.value[k]
+    stutter = in_one_phase & ~r.value & stance.value[k] & (s_start[k] < a) & (a + r.length < s_end)
+    return scuff, stutter, stance.inside()[k]
 
 
 def _cpg_clean(r: _Runs, stance: _Runs) -> tuple[_Runs, _Quality]:
@@ -346,12 +368,11 @@ def _cpg_clean(r: _Runs, stance: _Runs) -> tuple[_Runs, _Quality]:
     contact quality"): a scuff becomes swing, a stutter is filled (one footfall)."""
     N = r.n_rows
     count = lambda rows: np.bincount(rows, minlength=N)  # noqa: E731
-    whole = stance.inside()  # the rates count whole CPG phases, as the contacts counted
-    q_stance = count(stance.row[stance.value & whole])
-    q_swing = count(stance.row[~stance.value & whole])
-    scuff, stutter = _against_cpg(r, stance)
+    whole = stance.inside()  # the rates count whole CPG phases, and the marks inside them
+    scuff, stutter, in_whole = _against_cpg(r, stance)
     cleaned = r.with_values((r.value & ~scuff) | stutter) if r.value.size else r
-    return cleaned, _Quality(count(r.row[scuff]), count(r.row[stutter]), q_stance, q_swing)
+    return cleaned, _Quality(count(r.row[scuff & in_whole]), count(r.row[stutter & in_whole]),
+                             count(stance.row[stance.value & whole]), count(stance.row[~stance.value & whole]))
 
 
 class ContactMarks(NamedTuple):
@@ -371,7 +392,7 @@ def contact_marks(contacts, swing, dt, thresholds: Thresholds | None = None) -> 
         raise ValueError(f"contact_marks takes one set: contacts and swing [T, 4], got {c.shape}, {s.shape}")
     n = _samples(th.debounce_s, dt)
     r = _debounce_runs(_encode(c[0].T), n)
-    scuff, stutter = _against_cpg(r, _debounce_runs(_encode(~s[0].T), n))
+    scuff, stutter, _ = _against_cpg(r, _debounce_runs(_encode(~s[0].T), n))
 
     def per_leg(mask):
         return tuple(np.stack([r.pos[mask & (r.row == j)] * dt, r.length[mask & (r.row == j)] * dt], axis=1)
@@ -521,14 +542,15 @@ def _legs_first(c):
     return np.ascontiguousarray(np.moveaxis(c, -1, 0))
 
 
-def stride_phases(contacts, dt, *, swing=None, debounce_s=DEBOUNCE_S,
-                  min_stance_s=MIN_STANCE_S) -> Strides:
+def stride_phases(contacts, dt, *, swing=None, thresholds: Thresholds | None = None) -> Strides:
     """Per-stride touchdown phases of each leg relative to LF (see :class:`Strides`).
 
     ``contacts`` [T, 4] or [B, T, 4]; ``swing`` (the CPG's swing phases, same shape):
     read the footfalls against them as :func:`analyze` does. The result always has a
     leading batch axis.
     """
+    th = THRESHOLDS if thresholds is None else thresholds
+    debounce_s, min_stance_s = th.debounce_s, th.min_stance_s
     c = _as_batch(contacts)
     B, T, _ = c.shape
     cpg = None if swing is None else _cpg_runs(~_legs_first(_as_batch(swing, "swing")), dt, debounce_s)
@@ -602,6 +624,140 @@ def classify(phase, thresholds: Thresholds = THRESHOLDS):
     return out.reshape(shape)
 
 
+# --- targets: regions of the phase space that objectives aim at ------------------------
+class PhaseBand(NamedTuple):
+    """The touchdown phase of leg ``leg`` minus that of leg ``ref`` (circular, fractions of
+    a stride; legs 0 LF, 1 LH, 2 RF, 3 RH) lies in [low, high] (high may pass 1)."""
+
+    leg: int
+    ref: int
+    low: float
+    high: float
+
+
+_MIRROR = (2, 3, 0, 1)  # LF <-> RF, LH <-> RH
+
+
+@dataclasses.dataclass(frozen=True)
+class GaitTarget:
+    """A gait as a region of the phase space, for objectives (:func:`target_distance`).
+
+    ``bands``: the fore lag (RF - LF), the hind lag (RH - LH) and the fore-hind offsets
+    (a hind foot's phase relative to a fore foot's) that the naming rules of
+    :func:`classify` allow for this name, as circular intervals drawn from the same
+    thresholds (TOGETHER, SYMMETRY_TOL). For the canters and gallops they form a chain of
+    gaps from each foot to the next around the stride, which fixes the footfall sequence.
+    A pattern inside every band by a little margin is named ``name`` by :func:`classify`
+    (a property test checks this); the canonical patterns lie inside. ``duty``: the duty
+    factors expected of the gait (a soft term of the objective).
+    """
+
+    name: str
+    bands: tuple[PhaseBand, ...]
+    duty: tuple[float, float]
+
+    def mirrored(self, name: str) -> GaitTarget:
+        """The left-right mirror image (the other lead)."""
+        return GaitTarget(name, tuple(PhaseBand(_MIRROR[b.leg], _MIRROR[b.ref], b.low, b.high)
+                                      for b in self.bands), self.duty)
+
+
+def _targets() -> dict[str, GaitTarget]:
+    T, S = TOGETHER, SYMMETRY_TOL
+    LF, LH, RF, RH = range(4)
+    half = (0.5 - S, 0.5 + S)  # a symmetric pair: half a stride apart
+    together = (-T, T)
+    apart = (T, 1.0 - T)
+    lead_gap = (T, 0.5 - S - 0.01)  # an asymmetric pair: the second foot soon after the first
+    sym = (PhaseBand(RF, LF, *half), PhaseBand(RH, LH, *half))
+    walk_duty, run_duty = (0.5, 1.0), (0.1, 0.6)
+    t = [
+        GaitTarget("trot", sym + (PhaseBand(LH, RF, *together), PhaseBand(RH, LF, *together)), (0.25, 0.65)),
+        GaitTarget("pace", sym + (PhaseBand(LH, LF, *together), PhaseBand(RH, RF, *together)), (0.25, 0.65)),
+        # Walks: each hind foot lands between the two fores (lateral: LF, RH, RF, LH).
+        GaitTarget("walk_lateral", sym + (PhaseBand(LH, LF, 0.5 + T, 1.0 - T), PhaseBand(RH, RF, 0.5 + T, 1.0 - T),
+                                          PhaseBand(RH, LF, T, 0.5 - T), PhaseBand(LH, RF, T, 0.5 - T)), walk_duty),
+        GaitTarget("walk_diagonal", sym + (PhaseBand(LH, LF, T, 0.5 - T), PhaseBand(RH, RF, T, 0.5 - T),
+                                           PhaseBand(RH, LF, 0.5 + T, 1.0 - T), PhaseBand(LH, RF, 0.5 + T, 1.0 - T)),
+                   walk_duty),
+        GaitTarget("bound", (PhaseBand(RF, LF, *together), PhaseBand(RH, LH, *together))
+                   + tuple(PhaseBand(h, f, *apart) for h in (LH, RH) for f in (LF, RF)), run_duty),
+        GaitTarget("half_bound", (PhaseBand(RH, LH, *together), PhaseBand(RF, LF, *apart))
+                   + tuple(PhaseBand(h, f, *apart) for h in (LH, RH) for f in (LF, RF)), run_duty),
+        GaitTarget("pronk", (PhaseBand(RF, LF, *together), PhaseBand(RH, LH, *together), PhaseBand(LH, LF, *together)),
+                   run_duty),
+        # Canter, left lead: RH, then the diagonal LH + RF together, then LF alone.
+        GaitTarget("canter_left", (PhaseBand(RF, LF, 0.5, 1.0 - T), PhaseBand(LH, RF, *together),
+                                   PhaseBand(RF, RH, T, 0.5), PhaseBand(RH, LF, *apart), PhaseBand(LH, LF, *apart),
+                                   PhaseBand(LH, RH, *apart)), (0.2, 0.6)),
+        # Gallops as a chain of gaps around the cycle (each foot to the next). In-band gaps then
+        # sum to exactly one stride, so the chain fixes the sequence, not only the lags.
+        # Transverse, left leads: LF, RH, LH, RF (hinds, then fores, the left foot second).
+        GaitTarget("gallop_transverse_left", (PhaseBand(RH, LF, T, 0.8), PhaseBand(LH, RH, *lead_gap),
+                                              PhaseBand(RF, LH, T, 0.5), PhaseBand(LF, RF, *lead_gap)), (0.1, 0.5)),
+        # Rotary, fore lead left, hind lead right: LF, LH, RH, RF.
+        GaitTarget("gallop_rotary_left", (PhaseBand(LH, LF, T, 0.8), PhaseBand(RH, LH, *lead_gap),
+                                          PhaseBand(RF, RH, T, 0.5), PhaseBand(LF, RF, *lead_gap)), (0.1, 0.5)),
+    ]
+    out = {x.name: x for x in t}
+    for name in ("canter_left", "gallop_transverse_left", "gallop_rotary_left"):
+        other = name.replace("left", "right")
+        out[other] = out[name].mirrored(other)
+    return out
+
+
+TARGETS: dict[str, GaitTarget] = _targets()
+# Families an objective can aim at as a whole: the leads of one gait, or both walks.
+FAMILIES: dict[str, tuple[str, ...]] = {
+    "walk": ("walk_lateral", "walk_diagonal"),
+    "canter": ("canter_left", "canter_right"),
+    "gallop_transverse": ("gallop_transverse_left", "gallop_transverse_right"),
+    "gallop_rotary": ("gallop_rotary_left", "gallop_rotary_right"),
+    "gallop": ("gallop_transverse_left", "gallop_transverse_right", "gallop_rotary_left", "gallop_rotary_right"),
+}
+# The distance given to sets with no phases (no regular stride): the largest a region can be off.
+NO_PHASE_DISTANCE = 2.0
+
+
+def target_names(name: str) -> tuple[str, ...]:
+    """The targets a gait or family name stands for (``canter`` -> both leads)."""
+    if name in FAMILIES:
+        return FAMILIES[name]
+    if name in TARGETS:
+        return (name,)
+    raise ValueError(f"unknown target gait {name!r}; known: {', '.join([*TARGETS, *FAMILIES])}")
+
+
+def target_distance(phase, target: str, margin: float = 0.0):
+    """How far mean touchdown phases [..., 4] (LF = 0) lie outside a target region.
+
+    The sum over the target's bands of the circular distance (fractions of a stride) from
+    the phase difference to the band, each band narrowed by ``margin`` on both sides; 0
+    inside. For a family (``canter``) the least over its members. NaN phases give
+    :data:`NO_PHASE_DISTANCE`.
+    """
+    ph = np.asarray(phase, dtype=float)
+    best = None
+    for name in target_names(target):
+        d = np.zeros(ph.shape[:-1])
+        for b in TARGETS[name].bands:
+            centre, width = (b.low + b.high) / 2.0, (b.high - b.low) / 2.0 - margin
+            d = d + np.maximum(circ_dist(ph[..., b.leg] - ph[..., b.ref], centre) - width, 0.0)
+        best = d if best is None else np.minimum(best, d)
+    return np.where(np.all(np.isfinite(ph), axis=-1), best, NO_PHASE_DISTANCE)
+
+
+def duty_distance(duty, target: str):
+    """Mean over legs of how far duty factors [..., 4] lie outside the target's duty range
+    (for a family: of the member nearest in phase is not known here, so the widest range)."""
+    names = target_names(target)
+    lo = min(TARGETS[n].duty[0] for n in names)
+    hi = max(TARGETS[n].duty[1] for n in names)
+    d = np.asarray(duty, dtype=float)
+    out = np.mean(np.maximum(lo - d, 0.0) + np.maximum(d - hi, 0.0), axis=-1)
+    return np.where(np.all(np.isfinite(d), axis=-1), out, 1.0)
+
+
 # --- result -----------------------------------------------------------------------
 @dataclasses.dataclass(frozen=True, eq=False)
 class GaitAnalysis:
@@ -635,9 +791,9 @@ class GaitAnalysis:
     cpg_stride_period: np.ndarray  # [B] s
     cpg_duty: np.ndarray      # [B, 4] CPG stance fraction
     gaits_agree: np.ndarray   # [B] bool, gait == cpg_gait (False without the CPG's phases)
-    gait_quality: np.ndarray  # [B] str: clean, scuffing, stuttering, scuffing_stuttering
-    scuff_rate: np.ndarray    # [B] contacts inside a CPG swing, per CPG swing
-    stutter_rate: np.ndarray  # [B] extra contacts inside a CPG stance, per CPG stance
+    gait_quality: np.ndarray  # [B] str: clean, or scuffing / stuttering / jittering joined by +
+    scuff_rate: np.ndarray    # [B] contacts inside a whole CPG swing, per whole CPG swing
+    stutter_rate: np.ndarray  # [B] lifts inside a whole CPG stance, per whole CPG stance
 
     def __len__(self):
         return int(self.gait.shape[0])
@@ -804,8 +960,8 @@ def _analyze_block(c, dt, trunk_pos, trunk_quat, loads, debounce_s, min_stance_s
         m.update({f"cpg_{k}": v for k, v in neural.items()})
         per_set = lambda x: x.reshape(4, B).sum(0)  # noqa: E731
         with np.errstate(invalid="ignore", divide="ignore"):
-            m["scuff_rate"] = per_set(quality.scuffs) / per_set(quality.swings)
-            m["stutter_rate"] = per_set(quality.stutters) / per_set(quality.stances)
+            m["scuff_rate"] = per_set(quality.scuffs) / per_set(quality.whole_swings)
+            m["stutter_rate"] = per_set(quality.stutters) / per_set(quality.whole_stances)
     return m
 
 
@@ -832,7 +988,7 @@ def _quality(flags, fell):
 
 
 def analyze(contacts, dt, *, trunk_pos=None, trunk_quat=None, loads=None, swing=None,
-            leg_length=LEG_LENGTH, fell=None, thresholds: Thresholds = THRESHOLDS,
+            leg_length=LEG_LENGTH, fell=None, thresholds: Thresholds | None = None,
             **overrides) -> GaitAnalysis:
     """Analyse the footfalls of one set ([T, 4]) or a batch ([B, T, 4]).
 
@@ -845,6 +1001,7 @@ def analyze(contacts, dt, *, trunk_pos=None, trunk_quat=None, loads=None, swing=
     are named "fell". ``thresholds`` (:class:`Thresholds`), or any of its fields by name.
     The result always has a leading batch axis (B = 1 for [T, 4]).
     """
+    thresholds = THRESHOLDS if thresholds is None else thresholds
     if overrides:
         unknown = sorted(set(overrides) - {f.name for f in dataclasses.fields(Thresholds)})
         if unknown:

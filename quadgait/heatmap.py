@@ -54,7 +54,7 @@ from matplotlib.ticker import MaxNLocator, NullLocator
 
 from quadgait.body import BODY_PARAMETERS
 from quadgait.errors import ParameterError, QuadgaitError
-from quadgait.gait import GAIT_NAMES
+from quadgait.gait import GAIT_NAMES, GAIT_SOURCES, source_columns
 from quadgait.params import PARAMETER_INFO, resolve_name
 from quadgait.plot import GAIT_COLORS
 
@@ -62,8 +62,6 @@ __all__ = ["heatmap", "profile", "varied_columns", "resolve_column", "axis_label
 
 SPEED_COMMAND = "speed_command"
 ANNOTATE = ("speed", "none")
-# Which gait colours the cells: the footfalls' (column ``gait``) or the CPG's (``cpg_gait``).
-GAIT_SOURCES = {"footfall": "gait", "cpg": "cpg_gait"}
 _OTHER = "_other_gait"
 _FLAGGED = "_contact_flag"
 MARK_COLOR = "#d62728"
@@ -190,7 +188,8 @@ def _gaits(df: pd.DataFrame, column: str = "gait") -> pd.Series:
     if column not in df.columns:
         more = " (a result of quadgait < 0.3 has no neural gait: rerun the sweep)" if column == "cpg_gait" else ""
         raise QuadgaitError(f"the sweep result has no {column!r} column{more}")
-    g = df[column].astype(object).where(df[column].notna(), None)
+    g = df[column].astype(object)
+    g = g.where(g.notna() & (g != ""), None)  # "": not analysed (e.g. no CPG phases given)
     flagged = np.zeros(len(df), bool)
     for flag in ("fell", "diverged"):
         if flag in df.columns:
@@ -203,9 +202,10 @@ def _gaits(df: pd.DataFrame, column: str = "gait") -> pd.Series:
 
 
 def _source_column(gait_source: str) -> str:
+    """The column holding the gait of ``gait_source`` (quadgait.gait.GAIT_SOURCES)."""
     if gait_source not in GAIT_SOURCES:
         raise QuadgaitError(f"gait_source must be one of {', '.join(GAIT_SOURCES)}, got {gait_source!r}")
-    return GAIT_SOURCES[gait_source]
+    return source_columns(gait_source)["gait"]
 
 
 def _check_common(df: Any, path: Any) -> None:
@@ -264,9 +264,9 @@ def _work(df: pd.DataFrame, cols: list[str], gait_source: str = "footfall") -> p
     for c in cols:
         w[c] = _canon(w[c])
     w[_GAIT] = _gaits(w, _source_column(gait_source))
-    other = {"footfall": "cpg", "cpg": "footfall"}[gait_source]
-    if GAIT_SOURCES[other] in w.columns:
-        w[_OTHER] = _gaits(w, GAIT_SOURCES[other])
+    other = _source_column("cpg" if gait_source == "footfall" else "footfall")
+    if other in w.columns:
+        w[_OTHER] = _gaits(w, other)
     if "gait_quality" in w.columns:
         q = w["gait_quality"].fillna("").astype(str)
         w[_FLAGGED] = q.str.contains("scuffing") | q.str.contains("stuttering")
@@ -295,8 +295,10 @@ def _aggregate(w: pd.DataFrame, keys: list[str]) -> pd.DataFrame:
         other = _mode(rows.dropna(subset=[_OTHER]), keys, _OTHER).reindex(out.index)
         out["differs"] = (other.notna() & (other != out["gait"])).to_numpy()
     out["flagged"] = False
-    if _FLAGGED in rows.columns:
-        out["flagged"] = (rows.groupby(keys)[_FLAGGED].mean().reindex(out.index) > 0.5).to_numpy()
+    if _FLAGGED in rows.columns:  # most of the cell's rows that did not fall
+        standing = rows[rows[_GAIT] != "fell"]
+        share = standing.groupby(keys)[_FLAGGED].mean().reindex(out.index)
+        out["flagged"] = (share > 0.5).fillna(False).to_numpy(bool)
     if "speed_mps" in w.columns:
         moving = rows[rows[_GAIT] != "fell"]
         grouped = moving.groupby(keys)["speed_mps"]
@@ -571,7 +573,10 @@ def _marks(ax, X: _Axis, Y: _Axis, ix, iy, table: pd.DataFrame) -> set[str]:
 
     def corner(idx, axis: _Axis, side: float) -> np.ndarray:
         lo, hi = axis.edges[idx], axis.edges[idx + 1]
-        return lo + (0.5 + side * 0.32) * (hi - lo)
+        f = 0.5 + side * 0.32
+        if axis.log:  # the cell's corner as drawn: geometric between its edges
+            return lo * (hi / lo) ** f
+        return lo + f * (hi - lo)
 
     for kind, side, style in (("differs", -1.0, dict(marker="x", color="black")),
                               ("flagged", 1.0, dict(marker="v", color=MARK_COLOR))):

@@ -66,7 +66,7 @@ CPG_COLOR = "#9e9e9e"
 MARK_COLOR = "#d62728"
 
 
-def gait_diagram(contacts, dt, analysis_row=None, path=None, t0=0.0, swing=None) -> Figure:
+def gait_diagram(contacts, dt, analysis_row=None, path=None, t0=0.0, swing=None, thresholds=None) -> Figure:
     """Footfall diagram of one set: stance as filled bars per leg over time (s).
 
     contacts [T, 4] bool; analysis_row: a dict from ``GaitAnalysis.row(i)`` for the
@@ -74,7 +74,8 @@ def gait_diagram(contacts, dt, analysis_row=None, path=None, t0=0.0, swing=None)
     swing [T, 4] bool (the CPG's swing phases, optional): the CPG's stance phases are
     drawn as grey bars under each leg's footfalls, with the scuffs (contacts inside a CPG
     swing) and stutters (lifts inside a CPG stance) of :func:`quadgait.gait.contact_marks`
-    marked in red; the title then names both gaits.
+    marked in red; the title then names both gaits. ``thresholds``
+    (:class:`quadgait.gait.Thresholds`): those the analysis used (default: the defaults).
     """
     c = _single(contacts)
     name = None if analysis_row is None else analysis_row.get("gait")
@@ -91,7 +92,7 @@ def gait_diagram(contacts, dt, analysis_row=None, path=None, t0=0.0, swing=None)
         s = _single(swing)
         if s.shape != c.shape:
             raise ValueError(f"swing must have the shape of contacts {c.shape}, got {s.shape}")
-        marks = _gait.contact_marks(c, s, dt)
+        marks = _gait.contact_marks(c, s, dt, thresholds)
         for row in range(4):
             starts, lengths = _runs(~s[:, row])
             ax.broken_barh(list(zip(t0 + starts * dt, lengths * dt)), (row + 0.14, 0.2),

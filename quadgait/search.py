@@ -39,6 +39,7 @@ import numpy as np
 from quadgait._version import __version__
 from quadgait.body import BODY_PARAMETERS, Body, current_value
 from quadgait.errors import QuadgaitError
+from quadgait.gait import GAIT_SOURCES, source_columns
 from quadgait.params import PARAMETER_INFO, TABLE1, resolve_name, with_overrides
 from quadgait.sweep import Axis, SweepSpec, ensure_writable_dir, run_chunk, write_atomic
 
@@ -125,6 +126,22 @@ def cot_objective(table, target) -> np.ndarray:
     return cot + 5.0 * np.abs(speed - float(target)) + IRREGULAR_PENALTY * _irregular(table) + FELL_PENALTY * _fell(table)
 
 
+@objective(
+    "pattern",
+    "aim at a gait or family (--target canter, gallop_transverse, walk, trot, canter_left, ...): the phases' "
+    "circular distance to its region (quadgait.gait.TARGETS) + duty outside its range + phase spread + 10 if fell",
+    True,
+)
+def pattern_objective(table, target) -> np.ndarray:
+    from quadgait import gait
+
+    phases = np.column_stack([np.zeros(len(table))] + [table[f"phase_{leg}"].to_numpy(float) for leg in gait.LEGS[1:]])
+    duty = np.column_stack([table[f"duty_{leg}"].to_numpy(float) for leg in gait.LEGS])
+    spread = _nan_to(table["phase_spread"], 1.0)
+    return (gait.target_distance(phases, target) + gait.duty_distance(duty, target) + spread
+            + FELL_PENALTY * _fell(table))
+
+
 @objective("regular", "any named, regular gait: 1 if irregular or standing + phase spread + 10 if fell", False)
 def regular_objective(table, target) -> np.ndarray:
     return _irregular(table) + _nan_to(table["phase_spread"], 1.0) + FELL_PENALTY * _fell(table)
@@ -163,6 +180,12 @@ def parse_objective(text: str, target: Any = None) -> list[tuple[str, Any]]:
                     t = float(t)
                 except (TypeError, ValueError):
                     raise SearchError(f"target for {name} must be a speed in m/s, got {t!r}") from None
+            if name == "pattern":
+                from quadgait.gait import FAMILIES, TARGETS
+
+                if t not in TARGETS and t not in FAMILIES:
+                    known = ", ".join([*TARGETS, *FAMILIES])
+                    raise SearchError(f"target for pattern must be a gait or family ({known}), got {t!r}")
             if name == "gait":
                 from quadgait.gait import GAIT_NAMES
 
@@ -174,21 +197,19 @@ def parse_objective(text: str, target: Any = None) -> list[tuple[str, Any]]:
     return out
 
 
-# Which gait the objectives read: the footfalls' or the CPG's (columns it takes them from).
-GAIT_SOURCES = {"footfall": ("gait", "phase_spread"), "cpg": ("cpg_gait", "cpg_phase_spread")}
-
-
 def gait_view(table, gait_source: str = "footfall"):
-    """The table with the chosen gait in ``gait`` and ``phase_spread`` (a copy for ``"cpg"``)."""
-    if gait_source not in GAIT_SOURCES:
-        raise SearchError(f"gait source must be one of {', '.join(GAIT_SOURCES)}, got {gait_source!r}")
+    """The table with the chosen gait in the columns objectives read (``gait``,
+    ``phase_spread``, ``phase_<leg>``, ``duty_<leg>``): itself for ``"footfall"``, a copy
+    holding the CPG's columns there for ``"cpg"`` (:func:`quadgait.gait.source_columns`)."""
+    try:
+        columns = source_columns(gait_source)
+    except ValueError as e:
+        raise SearchError(str(e)) from None
     if gait_source == "footfall":
         return table
-    name, spread = GAIT_SOURCES[gait_source]
-    missing = [c for c in (name, spread) if c not in table.columns]
-    if missing:
-        raise SearchError(f"the result table has no {missing[0]!r} column for gait source {gait_source!r}")
-    return table.assign(gait=table[name], phase_spread=table[spread])
+    if columns["gait"] not in table.columns:
+        raise SearchError(f"the result table has no {columns['gait']!r} column for gait source {gait_source!r}")
+    return table.assign(**{k: table[v] for k, v in columns.items() if v in table.columns})
 
 
 def score(table, objective_text: str, target: Any = None, gait_source: str = "footfall") -> np.ndarray:
@@ -246,6 +267,7 @@ class SearchSpec:
     generations: int = 10
     population: int = 12
     seeds: int = 1  # CPG starts per candidate
+    holdout: int = 4  # held-out CPG starts the best candidate is re-scored on before best.toml (0: none)
     seed: int = 0
     sigma: float = 0.25  # initial step, in units of each parameter's range
     overrides: tuple[tuple[str, float], ...] = ()
@@ -270,7 +292,7 @@ class SearchSpec:
             raise SearchError(f"--gait-source must be one of {', '.join(GAIT_SOURCES)}, got {self.gait_source!r}")
         if self.aggregate not in ("worst", "mean"):
             raise SearchError(f"--aggregate must be worst or mean, got {self.aggregate!r}")
-        for name, lo in (("generations", 1), ("population", 2), ("seeds", 1)):
+        for name, lo in (("generations", 1), ("population", 2), ("seeds", 1), ("holdout", 0)):
             if getattr(self, name) < lo:
                 raise SearchError(f"--{name} must be at least {lo}")
         if not (0 < self.sigma <= 1):
@@ -359,26 +381,45 @@ def _new_optimiser(spec: SearchSpec, x0: np.ndarray):
     return es
 
 
-def _candidates_table(spec: SearchSpec, unit: np.ndarray, generation: int):
+# The "generation" whose CPG starts are held out: never a real generation's.
+HOLDOUT = 2**31 - 1
+
+
+def _candidates_table(spec: SearchSpec, unit: np.ndarray, generation: int, starts: np.ndarray | None = None):
     import pandas as pd
 
+    if starts is None:
+        # CPG starts: the same `seeds` starts for every candidate of a generation, new ones
+        # each generation, all from the search's seed.
+        starts = np.random.SeedSequence([spec.seed, generation]).generate_state(spec.seeds)
+    starts = np.asarray(starts).astype(np.int64)
+    n = len(starts)
     values = {v.column: v.low + unit[:, j] * (v.high - v.low) for j, v in enumerate(spec.vary)}
     frame = pd.DataFrame(values)
-    frame = frame.loc[frame.index.repeat(spec.seeds)].reset_index(drop=True)
-    frame["candidate"] = np.repeat(np.arange(len(unit)), spec.seeds)
-    frame["replicate"] = np.tile(np.arange(spec.seeds), len(unit))
-    # CPG starts: the same `seeds` starts for every candidate of a generation, new ones
-    # each generation, all from the search's seed.
-    starts = np.random.SeedSequence([spec.seed, generation]).generate_state(spec.seeds).astype(np.int64)
+    frame = frame.loc[frame.index.repeat(n)].reset_index(drop=True)
+    frame["candidate"] = np.repeat(np.arange(len(unit)), n)
+    frame["replicate"] = np.tile(np.arange(n), len(unit))
     frame["seed"] = np.tile(starts, len(unit))
     frame.index.name = "set_id"
     return frame
 
 
-def evaluate(spec: SearchSpec, unit: np.ndarray, generation: int, body: Body):
-    """Scores [population] (aggregated over starts) and the per-run table of one generation."""
-    sets = _candidates_table(spec, unit, generation)
-    table = run_chunk(spec.sweep_spec(), sets, body)
+def holdout_starts(spec: SearchSpec) -> np.ndarray:
+    """The held-out CPG starts the best candidate is re-scored on (none used by any generation)."""
+    return np.random.SeedSequence([spec.seed, HOLDOUT]).generate_state(spec.holdout).astype(np.int64)
+
+
+def evaluate(spec: SearchSpec, unit: np.ndarray, generation: int, body: Body, starts: np.ndarray | None = None):
+    """Scores [candidates] (aggregated over starts) and the per-run table of one generation,
+    or of ``unit``'s candidates from the given ``starts``. Runs in batches of the search's
+    shape (population x seeds), so no new shape is compiled."""
+    import pandas as pd
+
+    sets = _candidates_table(spec, unit, generation, starts)
+    sweep_spec = spec.sweep_spec()
+    parts = [run_chunk(sweep_spec, sets.iloc[i:i + sweep_spec.chunk], body)
+             for i in range(0, len(sets), sweep_spec.chunk)]
+    table = pd.concat(parts, ignore_index=True)
     table["score"] = score(table, spec.objective, spec.target, spec.gait_source)
     table["candidate"] = sets["candidate"].to_numpy()
     grouped = table.groupby("candidate")["score"]
@@ -399,6 +440,7 @@ class SearchReport:
     best: dict[str, float]
     start_score: float
     wall_s: float
+    holdout_score: float = math.nan  # the best candidate re-scored on held-out starts (NaN: holdout 0)
 
 
 def read_history(out: str | Path):
@@ -480,17 +522,24 @@ def run_search(
             best["start_score"] = float(scores[0])  # the injected start
         if scores[i] < best["score"]:
             best = {**best, "score": float(scores[i]), "unit": unit[i].copy()}
-        values = _values(spec, best["unit"])
         row = {"generation": g, "best": float(scores[i]), "mean": float(np.mean(scores)),
                "best_so_far": best["score"], "sigma": float(es.sigma),
                **{f"best_{k}": v for k, v in _values(spec, unit[i]).items()}}
         history.append(row)
         write_atomic(out / "history.parquet", lambda p: pd.DataFrame(history).to_parquet(p, index=False))
-        _write_best(out, spec, values, best, g, write_params)
         _atomic_pickle(state_path, {"es": es, "history": history, "best": best})
         ran += 1
         if on_generation:
             on_generation(row)
+    # The winner's curse: the best of many candidates scored on a few starts is flattered by
+    # them. Re-score it on held-out starts, then write best.toml with both scores.
+    if best.get("holdout_unit") is None or not np.array_equal(best["holdout_unit"], best["unit"]):
+        held = math.nan
+        if spec.holdout:
+            held = float(evaluate(spec, best["unit"][None], HOLDOUT, body, starts=holdout_starts(spec))[0][0])
+        best = {**best, "holdout_score": held, "holdout_unit": best["unit"].copy()}
+        _atomic_pickle(state_path, {"es": es, "history": history, "best": best})
+    _write_best(out, spec, _values(spec, best["unit"]), best, len(history) - 1, write_params)
     return SearchReport(
         out=out,
         generations_run=ran,
@@ -499,6 +548,7 @@ def run_search(
         best=_values(spec, best["unit"]),
         start_score=best["start_score"],
         wall_s=time.perf_counter() - start,
+        holdout_score=best["holdout_score"],
     )
 
 
@@ -514,7 +564,9 @@ def _write_best(out: Path, spec: SearchSpec, values: dict[str, float], best: dic
         "objective": spec.objective,
         "target": str(spec.target) if spec.target is not None else "",
         "gait_source": spec.gait_source,
-        "score": best["score"],
+        "score": best["score"],  # over the search's own starts
+        "holdout_score": best["holdout_score"],  # over held-out starts (NaN: none)
+        "holdout_starts": [int(x) for x in holdout_starts(spec)],
         "start_score": best["start_score"],
         "generation": generation,
         "quadgait": __version__,

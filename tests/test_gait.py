@@ -432,8 +432,6 @@ def _timing(B=10_000, T=2500):
           f"({t_cpg / t1:.2f}x), with trunk {t2:.2f} s; {dict(zip(names.tolist(), counts.tolist()))}")
 
 
-if __name__ == "__main__":
-    _timing()
 
 
 def test_toe_scuffs_in_mid_swing_are_not_footfalls():
@@ -604,3 +602,92 @@ def test_thresholds_are_configuration():
 def test_swing_shape_is_checked():
     with pytest.raises(ValueError, match="swing"):
         G.analyze(pattern("trot"), DT, swing=np.zeros((10, 4), bool))
+
+
+# --- targets: the regions objectives aim at ------------------------------------------------
+@pytest.mark.parametrize("name", ALL_PATTERNS)
+def test_canonical_patterns_lie_in_their_target_only(name):
+    ph = np.asarray(CANONICAL[name][0])
+    assert G.target_distance(ph, name) == 0.0
+    others = [t for t in G.TARGETS if t != name and G.target_distance(ph, t) == 0.0]
+    assert others == []
+    assert G.duty_distance(np.full(4, CANONICAL[name][1]), name) == 0.0
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(st.floats(0.0, 1.0, allow_nan=False, exclude_max=True), min_size=3, max_size=3))
+def test_a_pattern_inside_a_target_is_named_by_it(lags):
+    """Regions lie inside the naming rules: inside every band (by 0.005) means named so."""
+    ph = np.asarray([0.0, *lags])
+    inside = [t for t in G.TARGETS if G.target_distance(ph, t, margin=0.005) == 0.0]
+    assert len(inside) <= 1
+    if inside:
+        assert G.classify(ph) == inside[0]
+
+
+def test_targets_cover_dense_random_patterns():
+    """Every target's region holds patterns; each is a core of its name (not all of it)."""
+    rng = np.random.default_rng(3)
+    ph = np.column_stack([np.zeros(100_000), rng.random((100_000, 3))])
+    names = G.classify(ph)
+    for t in G.TARGETS:
+        inside = G.target_distance(ph, t, margin=0.005) == 0.0
+        assert inside.sum() > 300 and np.all(names[inside] == t), t
+
+
+@pytest.mark.parametrize("name", ["trot", "walk_lateral", "canter_left", "gallop_transverse_right"])
+def test_target_distance_grows_with_phase_error(name):
+    """Moving RF away from the canonical pattern (up to 0.2 of a stride, before it reaches
+    another foot): 0 while inside, then growing steadily."""
+    base = np.asarray(CANONICAL[name][0])
+    steps = np.linspace(0.0, 0.2, 41)
+    d = np.asarray([G.target_distance(base + np.array([0.0, 0.0, s, 0.0]), name) for s in steps])
+    assert d[0] == 0.0 and d[-1] > 0.02
+    assert np.all(np.diff(d) >= -1e-12)
+    grown = d > 0
+    assert np.all(np.diff(d[grown]) >= 0.005 - 1e-9)  # slope 1 (per step of 0.005) for each band the leg has left
+
+
+def test_families_and_bad_targets():
+    lead_l, lead_r = (np.asarray(CANONICAL[n][0]) for n in ("canter_left", "canter_right"))
+    assert G.target_distance(lead_l, "canter") == 0.0 == G.target_distance(lead_r, "canter")
+    assert G.target_names("gallop") == G.FAMILIES["gallop"] and len(G.FAMILIES["gallop"]) == 4
+    assert G.target_distance(np.full(4, np.nan), "trot") == G.NO_PHASE_DISTANCE
+    with pytest.raises(ValueError, match="unknown target gait 'galop'"):
+        G.target_distance(lead_l, "galop")
+
+
+def test_a_lift_at_the_cpg_stance_onset_is_no_stutter():
+    """A foot still in the air when its CPG enters stance, landing 60 ms later: the gap
+    touches the swing, so it is not filled, and the touchdown stays where the foot landed."""
+    T = 400
+    stance = np.zeros((T, 4), bool)
+    stance[100:200] = stance[300:400] = True
+    feet = stance.copy()
+    feet[100:130, 0] = False  # LF lands 60 ms after its CPG stance begins
+    feet[150:160, 1] = False  # LH lifts for 20 ms inside its stance: a stutter
+    m = G.contact_marks(feet, ~stance, DT)
+    assert len(m.stutters[0]) == 0 and len(m.stutters[1]) == 1
+    np.testing.assert_allclose(m.stutters[1][0], [150 * DT, 10 * DT])
+    st = G.stride_phases(np.tile(feet, (3, 1)), DT, swing=np.tile(~stance, (3, 1)))
+    assert np.nanmin(st.start) == pytest.approx(130 * DT)  # LF's touchdown, not its CPG's onset
+
+
+def test_rates_count_marks_in_whole_cpg_phases_only():
+    """A scuff in the swing cut by the recording's start is neither counted nor divided by."""
+    T = 400
+    stance = np.zeros((T, 4), bool)
+    stance[100:200] = stance[300:] = True
+    feet = stance.copy()
+    feet[20:50] = True  # a scuff in the cut first swing
+    feet[230:260] = True  # a scuff in the one whole swing
+    a = G.analyze(feet, DT, swing=~stance)
+    np.testing.assert_allclose(a.scuff_rate, [1.0])
+    cut_only = stance.copy()
+    cut_only[20:50] = True
+    b = G.analyze(cut_only, DT, swing=~stance)
+    assert b.scuff_rate[0] == 0.0 and "scuffing" not in b.gait_quality[0]
+
+
+if __name__ == "__main__":
+    _timing()

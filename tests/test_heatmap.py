@@ -494,4 +494,41 @@ def test_profile_by_the_neural_gait():
 def test_cli_gait_sources_match_the_library():
     from quadgait import cli
 
-    assert tuple(cli.GAIT_SOURCE_CHOICES) == tuple(H.GAIT_SOURCES)
+    from quadgait.gait import GAIT_SOURCES
+
+    assert tuple(cli.GAIT_SOURCE_CHOICES) == GAIT_SOURCES
+
+
+def test_marks_ignore_unanalysed_and_fell_rows(tmp_path):
+    """A cpg_gait of "" (not analysed) draws no cross and no error; fell rows do not dilute
+    the stutter mark."""
+    df = _with_cpg(frame())
+    df["cpg_gait"] = ""
+    fig = H.heatmap(df, "k2", "s")
+    assert not [ln for ln in fig.axes[0].get_lines() if ln.get_marker() == "x"]
+    df = _with_cpg(frame(seeds=(0, 1, 2)))
+    cell = np.isclose(df["load_feedback_gain"], 0.0) & np.isclose(df["descending_drive"], 1.5)
+    df.loc[cell, "gait_quality"] = ["stuttering", "", ""]
+    df.loc[cell & (df["seed"] > 0), ["fell", "gait"]] = [True, "fell"]
+    df.loc[cell & (df["seed"] > 0), "gait_quality"] = ""
+    fig = H.heatmap(df, "k2", "s")
+    tri = [ln for ln in fig.axes[0].get_lines() if ln.get_marker() == "v"]
+    xs = np.concatenate([ln.get_xdata() for ln in tri])
+    ys = np.concatenate([ln.get_ydata() for ln in tri])
+    assert np.any((xs < 0.01) & (ys < 1.55))  # the cell's one standing row stutters
+
+
+def test_marks_sit_in_their_cells_on_a_log_axis():
+    rows = []
+    for c in (1.0, 10.0, 100.0):
+        for s_ in S:
+            rows.append({**BASE, "load_feedback_gain": 0.0, "descending_drive": s_, "fatigue_weight": c, "seed": 0,
+                         "gait": "trot", "cpg_gait": "pace", "gait_quality": "clean", "fell": False,
+                         "diverged": False, "speed_mps": 1.0})
+    fig = H.heatmap(pd.DataFrame(rows), "b", "s")
+    ax = fig.axes[0]
+    assert ax.get_xscale() == "log"
+    xs = next(ln for ln in ax.get_lines() if ln.get_marker() == "x").get_xdata()
+    for c in (1.0, 10.0, 100.0):  # each cross left of its cell's value, within the cell
+        near = xs[np.argmin(np.abs(np.log(xs) - np.log(c)))]
+        assert c / 10 ** 0.5 < near < c

@@ -1,5 +1,6 @@
 """CMA-ES search: the optimiser on a cheap objective, a tiny real search, resume, params hand-off, bad input."""
 
+import dataclasses
 import json
 import subprocess
 import sys
@@ -13,10 +14,11 @@ from quadgait.cli import main
 from quadgait.paramfile import read_params
 
 
-def _fake_evaluate(optimum):
-    """A synthetic objective on the unit cube: squared distance to `optimum`."""
-    def evaluate(spec, unit, generation, body):
-        scores = np.sum((unit - np.asarray(optimum)) ** 2, axis=1)
+def _fake_evaluate(optimum, holdout_penalty=0.0):
+    """A synthetic objective on the unit cube: squared distance to `optimum` (plus
+    `holdout_penalty` on the held-out starts, as a search's luck would have it)."""
+    def evaluate(spec, unit, generation, body, starts=None):
+        scores = np.sum((unit - np.asarray(optimum)) ** 2, axis=1) + (holdout_penalty if starts is not None else 0.0)
         return scores, pd.DataFrame({"score": scores})
     return evaluate
 
@@ -136,3 +138,60 @@ def test_objectives_can_target_the_neural_gait():
     with pytest.raises(se.SearchError, match="--gait-source must be one of"):
         se.SearchSpec(vary=(se.parse_vary("k2=0:0.1"),), target=1.0, gait_source="x").validate()
     assert set(se.GAIT_SOURCES) == {"footfall", "cpg"}
+
+
+def test_the_best_is_rescored_on_held_out_starts(tmp_path, monkeypatch):
+    """best.toml holds the score on the search's starts and on held-out ones (the winner's curse)."""
+    import tomllib
+
+    monkeypatch.setattr(se, "evaluate", _fake_evaluate([0.3, 0.7], holdout_penalty=0.25))
+    spec = se.SearchSpec(vary=(se.parse_vary("k2=0:0.2"), se.parse_vary("s=1:3")), generations=5,
+                         population=6, target=1.0, holdout=3)
+    report = se.run_search(spec, tmp_path)
+    assert report.holdout_score == pytest.approx(report.best_score + 0.25)
+    meta = tomllib.loads((tmp_path / "best.toml").read_text())["meta"]
+    assert meta["score"] == pytest.approx(report.best_score)
+    assert meta["holdout_score"] == pytest.approx(report.holdout_score)
+    starts = meta["holdout_starts"]
+    assert len(starts) == 3 and starts == [int(x) for x in se.holdout_starts(spec)]
+    used = {int(x) for g in range(5) for x in np.random.SeedSequence([spec.seed, g]).generate_state(spec.seeds)}
+    assert not used & set(starts)
+    none = se.run_search(dataclasses.replace(spec, holdout=0), tmp_path / "none")
+    assert np.isnan(none.holdout_score)
+
+
+def test_held_out_starts_run_every_start_of_the_best(monkeypatch):
+    """evaluate(..., starts=) runs the candidate from each given start, in batches of the search's shape."""
+    calls = []
+
+    def fake_run_chunk(sweep_spec, sets, body):
+        calls.append((len(sets), sweep_spec.chunk, list(sets["seed"])))
+        return pd.DataFrame({"speed_mps": np.ones(len(sets)), "fell": False, "diverged": False})
+
+    monkeypatch.setattr(se, "run_chunk", fake_run_chunk)
+    spec = se.SearchSpec(vary=(se.parse_vary("k2=0:0.2"),), population=2, seeds=1, target=1.0, holdout=5)
+    scores, table = se.evaluate(spec, np.array([[0.5]]), se.HOLDOUT, None, starts=se.holdout_starts(spec))
+    assert [c[0] for c in calls] == [2, 2, 1] and all(c[1] == 2 for c in calls)
+    assert sum((c[2] for c in calls), []) == [int(x) for x in se.holdout_starts(spec)]
+    assert scores.shape == (1,) and len(table) == 5
+
+
+def test_pattern_objective_gives_a_slope_toward_a_gait():
+    """pattern:<gait or family> is 0 on a canonical pattern and grows with the phase error."""
+    def row(ph, duty=0.4, spread=0.0):
+        return {"phase_LH": ph[1], "phase_RF": ph[2], "phase_RH": ph[3], "phase_spread": spread,
+                **{f"duty_{leg}": duty for leg in ("LF", "LH", "RF", "RH")}, "fell": False, "diverged": False,
+                "gait": "x", "speed_mps": 1.0}
+
+    canter = (0.0, 0.8, 0.8, 0.55)
+    t = pd.DataFrame([row(canter), row((0.0, 0.86, 0.72, 0.5)), row((0.0, 0.7, 0.7, 0.45)), row((0.0, 0.5, 0.5, 0.0)),
+                      row(canter, duty=0.9), row(canter, spread=0.2), row((np.nan,) * 4)])
+    s = se.score(t, "pattern:canter")
+    assert s[0] == 0.0
+    # A diagonal 0.14 apart (0.04 past TOGETHER) is nearer a canter than a trot is.
+    assert s[1] == pytest.approx(0.04) and s[1] < s[3]
+    assert s[2] == 0.0  # another member of the family
+    assert s[4] > 0 and s[5] == pytest.approx(0.2) and s[6] > s[3]
+    assert se.score(t, "pattern:canter_left")[0] == 0 and se.score(t, "pattern:canter_right")[0] > 0
+    with pytest.raises(se.SearchError, match="target for pattern must be a gait or family"):
+        se.parse_objective("pattern:flying")
