@@ -315,6 +315,9 @@ def demo(out_dir, quiet, engine) -> None:
 @click.option("--generations", type=int, default=10, show_default=True)
 @click.option("--population", type=int, default=12, show_default=True)
 @click.option("--seeds", type=int, default=1, show_default=True, help="CPG starts per candidate.")
+@click.option("--method", type=click.Choice(["cma", "openai-es"]), default="cma", show_default=True,
+              help="Optimiser: cma (CMA-ES) or openai-es (antithetic ES, optax Adam; odd --population).")
+@click.option("--learning-rate", type=float, default=0.05, show_default=True, help="openai-es: Adam's step size.")
 @click.option("--holdout", type=int, default=4, show_default=True,
               help="Held-out CPG starts the best candidate is re-scored on before best.toml is written (0: none).")
 @click.option("--aggregate", type=click.Choice(["worst", "mean"]), default="worst", show_default=True,
@@ -333,10 +336,10 @@ def demo(out_dir, quiet, engine) -> None:
 @click.option("--out", "out_dir", required=True, metavar="DIR", help="Output directory.")
 @click.option("--overwrite", is_flag=True, help="Replace a different search in --out.")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
-def search(vary_texts, objective, target, gait_source, generations, population, seeds, holdout, aggregate, seed, sigma,
-           assignments, params_file, duration, window, start, load_signal, model_file, engine, out_dir, overwrite,
-           quiet) -> None:
-    """CMA-ES search over parameters; the best set is written to OUT/best.toml."""
+def search(vary_texts, objective, target, gait_source, generations, population, seeds, method, learning_rate, holdout,
+           aggregate, seed, sigma, assignments, params_file, duration, window, start, load_signal, model_file, engine,
+           out_dir, overwrite, quiet) -> None:
+    """CMA-ES (or OpenAI-ES) search over parameters; the best set is written to OUT/best.toml."""
     from tqdm import tqdm
 
     from quadgait import search as se
@@ -351,7 +354,7 @@ def search(vary_texts, objective, target, gait_source, generations, population, 
     spec = se.SearchSpec(
         vary=tuple(se.parse_vary(t) for t in vary_texts), objective=objective, target=target,
         gait_source=gait_source, aggregate=aggregate, generations=generations, population=population, seeds=seeds,
-        holdout=holdout, seed=seed,
+        method=method, learning_rate=learning_rate, holdout=holdout, seed=seed,
         sigma=sigma, overrides=tuple(sorted(model_over.items())), body_overrides=tuple(sorted(body_over.items())),
         duration=duration, window=window, start=start, load_signal=load_signal, model=model_file, engine=engine,
     ).validate()
@@ -376,6 +379,87 @@ def search(vary_texts, objective, target, gait_source, generations, population, 
                f"search's starts, {report.holdout_score:.4g} on {spec.holdout} held-out starts")
     click.echo(f"best: {best}")
     click.echo(f"params: {Path(out_dir) / 'best.toml'} (quadgait run --params / quadgait sweep --params)")
+
+
+@cli.command()
+@click.option("--vary", "vary_texts", multiple=True, metavar="NAME=LO:HI",
+              help="A searched parameter (model or body) with its bounds. Repeatable.")
+@click.option("--objective", default="regular", show_default=True,
+              help="What makes a cell's elite (lower is better, as in search): regular, pattern, or a sum such as "
+                   "regular+pattern:canter.")
+@click.option("--target", default=None, help="Target of the objective where it needs one.")
+@click.option("--gait-source", type=click.Choice(GAIT_SOURCE_CHOICES), default="footfall", show_default=True,
+              help="Which gait the objective, the agreement and the elite table read.")
+@click.option("--generations", type=int, default=10, show_default=True)
+@click.option("--emitters", type=int, default=2, show_default=True, help="CMA-ES emitters (CMA-MAE).")
+@click.option("--batch", type=int, default=8, show_default=True, help="Candidates per emitter and generation.")
+@click.option("--seeds", type=int, default=2, show_default=True, help="CPG starts per candidate.")
+@click.option("--seed", type=int, default=0, show_default=True)
+@click.option("--sigma", type=float, default=0.2, show_default=True, help="Initial step, fraction of each range.")
+@click.option("--speed", "speed_range", default="0:3:15", show_default=True, metavar="LO:HI:N",
+              help="Measured-speed axis of the archive: range in m/s and number of cells.")
+@click.option("--lag-cells", type=int, default=10, show_default=True,
+              help="Cells of the fore lag (RF-LF) and hind lag (RH-LH) axes over one stride.")
+@click.option("--set", "assignments", multiple=True, metavar="NAME=VALUE", help="A fixed override. Repeatable.")
+@click.option("--params", "params_file", metavar="FILE.toml", help="Fixed overrides (and start point) from a file.")
+@click.option("--duration", type=float, default=8.0, show_default=True)
+@click.option("--window", type=float, default=None, help="Final seconds analysed [min(4, duration/2)].")
+@click.option("--start", type=click.Choice(["random", "trot"]), default="random", show_default=True)
+@click.option("--load-signal", type=click.Choice(["foot_normal", "knee_axial"]), default="foot_normal",
+              show_default=True)
+@click.option("--model", "model_file", metavar="FILE.xml", default=None)
+@click.option("--engine", type=click.Choice(ENGINE_CHOICES), default="mjx", show_default=True, help=ENGINE_HELP)
+@click.option("--out", "out_dir", required=True, metavar="DIR", help="Output directory.")
+@click.option("--overwrite", is_flag=True, help="Replace a different atlas in --out.")
+@click.option("--quiet", is_flag=True, help="No progress bar.")
+def atlas(vary_texts, objective, target, gait_source, generations, emitters, batch, seeds, seed, sigma, speed_range,
+          lag_cells, assignments, params_file, duration, window, start, load_signal, model_file, engine, out_dir,
+          overwrite, quiet) -> None:
+    """Gait atlas: a quality-diversity search (CMA-MAE, ribs) for the gaits at each speed."""
+    from tqdm import tqdm
+
+    from quadgait import atlas as at
+    from quadgait import search as se
+    from quadgait.cache import enable_compilation_cache
+
+    parts = speed_range.split(":")
+    try:
+        low, high, cells = float(parts[0]), float(parts[1]), int(parts[2])
+        if len(parts) != 3:
+            raise ValueError
+    except (ValueError, IndexError):
+        raise QuadgaitError(f"--speed {speed_range!r}: expected LO:HI:N, e.g. 0:3:15") from None
+    model_over, body_over = _model_overrides((), params_file)
+    fixed_model, fixed_body = _split_assignments(assignments)
+    model_over.update(fixed_model)
+    body_over.update(fixed_body)
+    spec = at.AtlasSpec(
+        vary=tuple(se.parse_vary(t) for t in vary_texts), objective=objective, target=target, gait_source=gait_source,
+        generations=generations, emitters=emitters, batch=batch, seeds=seeds, seed=seed, sigma=sigma,
+        speed_low=low, speed_high=high, speed_cells=cells, lag_cells=lag_cells,
+        overrides=tuple(sorted(model_over.items())), body_overrides=tuple(sorted(body_over.items())),
+        duration=duration, window=_default_window(duration) if window is None else window, start=start,
+        load_signal=load_signal, engine=engine, model=model_file,
+    ).validate()
+    enable_compilation_cache()
+    bar = tqdm(total=generations, unit="gen", disable=quiet, file=sys.stderr, desc="atlas", dynamic_ncols=True)
+
+    def on_generation(row: dict[str, Any]) -> None:
+        bar.n = row["generation"] + 1
+        bar.set_postfix(cells=row["cells"], gaits=row["gaits"])
+        bar.refresh()
+
+    try:
+        report = at.run_atlas(spec, Path(out_dir), overwrite=overwrite, on_generation=on_generation)
+    except KeyboardInterrupt:
+        bar.close()
+        click.echo(f"quadgait: interrupted; finished generations are saved in {out_dir}: rerun to resume", err=True)
+        sys.exit(130)
+    bar.close()
+    click.echo(f"atlas: {report.generations_done} generations ({report.generations_run} run now, {report.wall_s:.1f} s, "
+               f"{report.runs_evaluated} runs in all); {report.cells_filled} of {report.cells_total} cells filled")
+    click.echo("gaits (cells): " + ", ".join(f"{g} {n}" for g, n in report.gaits.items()))
+    click.echo(f"elites: {Path(out_dir) / 'elites.parquet'}; picture: {Path(out_dir) / 'coverage.png'}")
 
 
 @cli.command()

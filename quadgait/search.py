@@ -1,4 +1,5 @@
-"""Gradient-free parameter search: CMA-ES (pycma) over any model or body parameters.
+"""Gradient-free parameter search over any model or body parameters: CMA-ES (pycma), or
+OpenAI-ES with an optax optimiser (:class:`OpenAIES`) for many parameters.
 
 Each generation, CMA-ES proposes a population of candidates; every candidate runs from
 ``seeds`` CPG starts, the whole population as one batch of the simulator (one compiled
@@ -48,6 +49,8 @@ __all__ = [
     "SearchSpec",
     "SearchError",
     "OBJECTIVES",
+    "METHODS",
+    "OpenAIES",
     "objective",
     "parse_objective",
     "score",
@@ -267,6 +270,8 @@ class SearchSpec:
     generations: int = 10
     population: int = 12
     seeds: int = 1  # CPG starts per candidate
+    method: str = "cma"  # optimiser: "cma" (pycma CMA-ES) or "openai-es" (antithetic ES + optax Adam)
+    learning_rate: float = 0.05  # openai-es: Adam's step size in the unit cube
     holdout: int = 4  # held-out CPG starts the best candidate is re-scored on before best.toml (0: none)
     seed: int = 0
     sigma: float = 0.25  # initial step, in units of each parameter's range
@@ -290,6 +295,13 @@ class SearchSpec:
         parse_objective(self.objective, self.target)
         if self.gait_source not in GAIT_SOURCES:
             raise SearchError(f"--gait-source must be one of {', '.join(GAIT_SOURCES)}, got {self.gait_source!r}")
+        if self.method not in METHODS:
+            raise SearchError(f"--method must be one of {', '.join(METHODS)}, got {self.method!r}")
+        if self.method == "openai-es" and (self.population < 3 or self.population % 2 == 0):
+            raise SearchError(f"--method openai-es needs an odd --population of at least 3 (the mean and pairs), "
+                              f"got {self.population}")
+        if not self.learning_rate > 0:
+            raise SearchError("--learning-rate must be positive")
         if self.aggregate not in ("worst", "mean"):
             raise SearchError(f"--aggregate must be worst or mean, got {self.aggregate!r}")
         for name, lo in (("generations", 1), ("population", 2), ("seeds", 1), ("holdout", 0)):
@@ -365,7 +377,59 @@ def _start_point(spec: SearchSpec, body: Body) -> np.ndarray:
     return np.clip(np.asarray(x), 0.0, 1.0)
 
 
+class OpenAIES:
+    """OpenAI-ES (Salimans et al. 2017) in the unit cube, for searches over many parameters.
+
+    Each generation: the mean itself, then ``k`` antithetic pairs mean +/- sigma * eps
+    (population = 2k + 1). The scores of the pairs are replaced by their centred ranks
+    (fitness shaping: only the order counts, so a fall's penalty does not swamp the
+    estimate), and the antithetic gradient estimate of the score,
+    sum_i (r+_i - r-_i) eps_i / (2 k sigma), feeds an optax optimiser (Adam) that moves the
+    mean, clipped to the cube. The state is plain arrays and a NumPy Generator (pickled for
+    resume); the optax transformation is rebuilt from ``learning_rate``.
+    """
+
+    def __init__(self, x0: np.ndarray, sigma: float, popsize: int, seed: int, learning_rate: float = 0.05):
+        if popsize < 3 or popsize % 2 == 0:
+            raise SearchError(f"--method openai-es needs an odd --population of at least 3 (the mean and pairs), "
+                              f"got {popsize}")
+        self.mean = np.asarray(x0, dtype=np.float64).copy()
+        self.sigma = float(sigma)
+        self.pairs = (popsize - 1) // 2
+        self.learning_rate = float(learning_rate)
+        self.rng = np.random.default_rng(seed)
+        self.opt_state = self._transform().init(self.mean)
+        self._eps: np.ndarray | None = None
+
+    def _transform(self):
+        import optax
+
+        return optax.adam(self.learning_rate)
+
+    def ask(self) -> np.ndarray:
+        self._eps = self.rng.standard_normal((self.pairs, self.mean.size))
+        step = self.sigma * self._eps
+        return np.vstack([self.mean[None], self.mean + step, self.mean - step])
+
+    def tell(self, unit, scores) -> None:
+        import optax
+
+        scores = np.asarray(scores, dtype=np.float64)
+        k = self.pairs
+        ranks = np.empty(2 * k)
+        ranks[np.argsort(scores[1:], kind="stable")] = np.arange(2 * k)
+        shaped = ranks / (2 * k - 1) - 0.5  # centred ranks in [-0.5, 0.5]
+        grad = ((shaped[:k] - shaped[k:])[:, None] * self._eps).sum(axis=0) / (2 * k * self.sigma)
+        updates, self.opt_state = self._transform().update(grad, self.opt_state, self.mean)
+        self.mean = np.clip(np.asarray(optax.apply_updates(self.mean, updates)), 0.0, 1.0)
+
+
+METHODS = ("cma", "openai-es")
+
+
 def _new_optimiser(spec: SearchSpec, x0: np.ndarray):
+    if spec.method == "openai-es":
+        return OpenAIES(x0, spec.sigma, spec.population, spec.seed, spec.learning_rate)
     import cma
 
     opts = {

@@ -195,3 +195,21 @@ def test_pattern_objective_gives_a_slope_toward_a_gait():
     assert se.score(t, "pattern:canter_left")[0] == 0 and se.score(t, "pattern:canter_right")[0] > 0
     with pytest.raises(se.SearchError, match="target for pattern must be a gait or family"):
         se.parse_objective("pattern:flying")
+
+
+def test_openai_es_with_optax_finds_the_optimum_of_a_cheap_objective(tmp_path, monkeypatch):
+    """OpenAI-ES (antithetic pairs, centred ranks, optax Adam) on the quadratic, and its resume."""
+    monkeypatch.setattr(se, "evaluate", _fake_evaluate([0.3, 0.7]))
+    vary = (se.parse_vary("k2=0:0.2"), se.parse_vary("s=1:3"))
+    spec = se.SearchSpec(vary=vary, generations=80, population=9, target=1.0, method="openai-es", sigma=0.1,
+                         learning_rate=0.03, holdout=0)
+    report = se.run_search(spec, tmp_path / "a")
+    assert report.best["load_feedback_gain"] == pytest.approx(0.06, abs=0.01)
+    assert report.best["descending_drive"] == pytest.approx(2.4, abs=0.1)
+    assert report.best_score < 0.005 < report.start_score
+    se.run_search(dataclasses.replace(spec, generations=40), tmp_path / "b")
+    resumed = se.run_search(spec, tmp_path / "b")
+    pd.testing.assert_frame_equal(se.read_history(tmp_path / "a"), se.read_history(tmp_path / "b"))
+    assert resumed.best == report.best
+    with pytest.raises(se.SearchError, match="odd --population of at least 3"):
+        dataclasses.replace(spec, population=8).validate()

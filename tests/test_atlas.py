@@ -1,0 +1,92 @@
+"""The gait atlas (quadgait.atlas): a tiny CMA-MAE run on the MuJoCo C engine, resume, bad input."""
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from quadgait import atlas as A
+from quadgait import search as se
+from quadgait.cli import main
+from quadgait.gait import GAIT_NAMES
+
+TINY = dict(vary=(se.parse_vary("k2=0:0.2"), se.parse_vary("theta_d_st=-1.0:-0.4")), emitters=2, batch=4, seeds=2,
+            duration=3.0, window=1.5, engine="mujoco")
+
+
+@pytest.fixture(scope="module")
+def two_generations(tmp_path_factory):
+    out = tmp_path_factory.mktemp("atlas") / "a"
+    report = A.run_atlas(A.AtlasSpec(generations=2, **TINY), out)
+    return out, report
+
+
+def test_a_tiny_atlas_fills_cells_with_named_gaits(two_generations):
+    out, report = two_generations
+    elites = A.read_elites(out)
+    assert report.cells_filled == len(elites) >= 2 and report.runs_evaluated == 2 * 8 * 2
+    assert set(elites["gait"]) <= set(GAIT_NAMES) and sum(report.gaits.values()) == len(elites)
+    assert elites["cell"].is_unique
+    spec = A.AtlasSpec(generations=2, **TINY)
+    res = spec.grid()["resolution"]
+    # Each elite's measures lie in its cell.
+    ok = elites["speed_mps"].notna()
+    cell = np.floor((elites.loc[ok, "speed_mps"] - spec.speed_low) / res[0]).clip(0, spec.speed_cells - 1)
+    assert (cell.astype(int) == elites.loc[ok, "speed_cell"]).all()
+    fore = np.floor(elites["fore_lag"].fillna(0) / res[1]).clip(0, spec.lag_cells - 1).astype(int)
+    assert (fore == elites["fore_lag_cell"]).all()
+    assert ((elites["starts_agreeing"] >= 1) & (elites["starts_agreeing"] <= elites["starts"])).all()
+    for col in ("load_feedback_gain", "hip_target_stance", "phase_spread", "quality", "seeds"):
+        assert col in elites.columns
+    assert elites["load_feedback_gain"].between(0, 0.2).all()
+    manifest = json.loads((out / "_atlas.json").read_text())
+    assert manifest["grid"]["resolution"] == pytest.approx([0.2, 0.1, 0.1])
+    assert manifest["provenance"]["settings"]["engine"] == "mujoco"
+    runs = pd.concat([pd.read_parquet(p) for p in sorted(out.glob("runs-*.parquet"))])
+    assert len(runs) == 32 and set(runs["generation"]) == {0, 1}
+    assert (out / "coverage.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_resume_gives_the_same_atlas(two_generations, tmp_path):
+    out, _ = two_generations
+    split = tmp_path / "split"
+    A.run_atlas(A.AtlasSpec(generations=1, **TINY), split)
+    resumed = A.run_atlas(A.AtlasSpec(generations=2, **TINY), split)
+    assert resumed.generations_run == 1 and resumed.generations_done == 2
+    pd.testing.assert_frame_equal(A.read_elites(split), A.read_elites(out))
+    again = A.run_atlas(A.AtlasSpec(generations=2, **TINY), split)
+    assert again.generations_run == 0
+
+
+def test_a_different_atlas_in_the_same_directory_is_refused(two_generations):
+    out, _ = two_generations
+    with pytest.raises(A.AtlasError, match="holds a different atlas"):
+        A.run_atlas(A.AtlasSpec(generations=2, **{**TINY, "seeds": 3}), out)
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--vary", "k2=0.2:0.1"], "lo must be below hi"),
+        (["--vary", "nope=0:1"], "unknown parameter 'nope'"),
+        ([], "at least one --vary"),
+        (["--vary", "k2=0:0.1", "--speed", "2:1:5"], "--speed range must be LO < HI"),
+        (["--vary", "k2=0:0.1", "--speed", "fast"], "expected LO:HI:N"),
+        (["--vary", "k2=0:0.1", "--batch", "1"], "--batch must be at least 2"),
+        (["--vary", "k2=0:0.1", "--objective", "pattern", "--target", "flying"], "target for pattern"),
+        (["--vary", "T_r=-0.1:0.05"], "rise_time (T_r) must be > 0"),
+    ],
+)
+def test_bad_atlas_input_is_one_line_and_writes_nothing(capsys, tmp_path, argv, message):
+    out = tmp_path / "o"
+    with pytest.raises(SystemExit) as info:
+        main(["atlas", *argv, "--out", str(out)])
+    err = capsys.readouterr().err
+    assert info.value.code == 2 and message in err and len(err.strip().splitlines()) == 1, err
+    assert not out.exists()
+
+
+def test_family_drops_the_lead():
+    assert A.family("canter_left") == "canter" and A.family("gallop_transverse_right") == "gallop_transverse"
+    assert A.family("trot") == "trot" and A.family("walk_lateral") == "walk_lateral"
