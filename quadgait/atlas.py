@@ -23,7 +23,8 @@ Output directory::
 
     _atlas.json          settings, their hash, the measure grid, package version, model hash
     runs-<g>.parquet     every run of generation g (one row per candidate x start)
-    elites.parquet       one row per filled cell: gait, measures, regularity, agreement, parameters
+    elites.parquet       one row per filled cell (less those where every candidate fell): gait,
+                         measures, regularity, agreement, parameters
     state.pkl            the scheduler (archives and emitters) after the last generation (resume)
     coverage.png         gait x speed: the cells each gait fills, with its best regularity
 """
@@ -289,6 +290,8 @@ def _elite_table(spec: AtlasSpec, scheduler, evaluations: list[dict[str, Any]]):
     grid = scheduler.result_archive.int_to_grid_index(data["index"])
     for k in range(len(data["index"])):
         ev = evaluations[int(data["eval_id"][k])]
+        if ev["family"] == "fell":  # a cell where every candidate fell holds no gait
+            continue
         unit = data["solution"][k]
         row = {"cell": int(data["index"][k]), "speed_cell": int(grid[k, 0]), "fore_lag_cell": int(grid[k, 1]),
                "hind_lag_cell": int(grid[k, 2]), "gait": ev["gait"], "family": ev["family"],
@@ -299,6 +302,8 @@ def _elite_table(spec: AtlasSpec, scheduler, evaluations: list[dict[str, Any]]):
         for j, v in enumerate(spec.vary):
             row[v.column] = float(v.low + unit[j] * (v.high - v.low))
         rows.append(row)
+    if not rows:
+        return pd.DataFrame()
     return pd.DataFrame(rows).sort_values(["gait", "speed_mps"], kind="stable").reset_index(drop=True)
 
 

@@ -1,0 +1,34 @@
+"""Guards for the gait gallery (assets/gaits/*.toml): each file loads and its set runs without falling."""
+
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from quadgait import body as B
+from quadgait import params as P
+from quadgait.gait import GAIT_NAMES
+from quadgait.paramfile import read_params
+from quadgait.sim import SimConfig, simulate
+
+GALLERY = sorted((Path(__file__).resolve().parent.parent / "assets" / "gaits").glob("*.toml"))
+
+
+def test_the_gallery_is_there():
+    assert GALLERY, "assets/gaits holds no gallery file"
+
+
+@pytest.mark.parametrize("path", GALLERY, ids=[p.stem for p in GALLERY])
+def test_a_gallery_file_loads_and_runs_3_s_without_falling(path):
+    model, body_values = read_params(path)
+    meta = tomllib.loads(path.read_text())["meta"]
+    assert meta["gait"] == path.stem and path.stem in GAIT_NAMES
+    assert isinstance(meta["seed"], int) and meta["engine"] == "mujoco"
+    base = B.default_body()
+    body = B.variants([body_values], base) if body_values else base
+    params = P.from_mapping(model, P.TABLE1)
+    r = simulate(params, seeds=meta["seed"], body=body,
+                 config=SimConfig(duration=3.0, record_window=1.0, engine="mujoco"))
+    assert not r.fell[0] and not r.diverged[0]
+    assert np.isfinite(r.speed()[0]) and r.speed()[0] > 0.2
