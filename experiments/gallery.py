@@ -32,6 +32,7 @@ from quadgait.summary import analyze_rollout
 ROOT = Path(__file__).resolve().parent.parent
 BODY_NAMES = tuple(B.BODY_PARAMETERS)
 CONFIG = SimConfig(duration=12.0, record_window=8.0, engine="mujoco")
+_config = {"value": CONFIG}
 
 
 def load(path: str) -> tuple[dict[str, float], dict[str, float]]:
@@ -47,7 +48,7 @@ def runs(model: dict[str, float], body_values: dict[str, float], seeds):
     base = B.default_body()
     body = B.variants([body_values] * len(seeds), base) if body_values else base
     params = P.with_overrides(P.broadcast(P.TABLE1, len(seeds)), {k: np.full(len(seeds), v) for k, v in model.items()})
-    rollout = simulate(params, seeds=np.asarray(seeds, np.uint32), body=body, config=CONFIG)
+    rollout = simulate(params, seeds=np.asarray(seeds, np.uint32), body=body, config=_config["value"])
     return rollout, analyze_rollout(rollout, base)
 
 
@@ -66,7 +67,15 @@ def main() -> None:
     ap.add_argument("--starts", type=int, default=6)
     ap.add_argument("--seed", type=int, default=2026)
     ap.add_argument("--write", default=None, metavar="GAIT_NAME")
+    ap.add_argument("--load-signal", default="foot_normal", choices=("foot_normal", "knee_axial"))
+    ap.add_argument("--swing-rule", default="flexor_over_extensor", choices=("flexor_over_extensor", "flexor_active"))
     args = ap.parse_args()
+    if args.load_signal != "foot_normal" or args.swing_rule != "flexor_over_extensor":
+        import dataclasses
+
+        if args.write:
+            raise SystemExit("gallery files are written with the default readings only")
+        _config["value"] = dataclasses.replace(CONFIG, load_signal=args.load_signal, swing_rule=args.swing_rule)
     model, body_values = load(args.source)
     seeds = np.random.SeedSequence(args.seed).generate_state(args.starts)
     _, a = runs(model, body_values, seeds)

@@ -95,6 +95,7 @@ class AtlasSpec:
     start: str = "random"
     load_signal: str = "foot_normal"
     engine: str = "mjx"
+    swing_rule: str = "flexor_over_extensor"  # quadgait.cpg.SWING_RULES
     model: str | None = None
     start_values: tuple[tuple[str, float], ...] = ()  # start point (column, value); default: the base values
 
@@ -135,7 +136,7 @@ class AtlasSpec:
             overrides=self.overrides, body_overrides=self.body_overrides, sampling="random",
             samples=self.population, seed=self.seed, replicates=self.seeds, duration=self.duration,
             window=self.window, start=self.start, load_signal=self.load_signal, engine=self.engine,
-            chunk=self.population * self.seeds, model=self.model,
+            swing_rule=self.swing_rule, chunk=self.population * self.seeds, model=self.model,
         )
 
     def grid(self) -> dict[str, Any]:

@@ -139,12 +139,7 @@ def _from_mj_model(m: mujoco.MjModel, xml_hash: str, source: str, xml: str = "")
     _check_free_trunk(m, trunk_body)
     key = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_KEY, "home")
     home = np.array(m.key_qpos[key] if key >= 0 else m.qpos0, np.float64)
-    data = mujoco.MjData(m)
-    data.qpos[:] = home
-    mujoco.mj_kinematics(m, data)
-    hip_pos = data.xanchor[hips]
-    foot_pos = data.geom_xpos[feet]
-    leg_length = float(np.mean(np.linalg.norm(hip_pos - foot_pos, axis=1)))
+    leg_length = _leg_length(m, home)
     with contextlib.redirect_stdout(io.StringIO()):
         mx = mjx.put_model(m, impl="jax")
     return Body(
@@ -343,6 +338,28 @@ def variant_model(base: Body, values: Mapping[str, float], model: mujoco.MjModel
         _apply(m, base, name, value)
     mujoco.mj_setConst(m, mujoco.MjData(m))
     return m
+
+
+def _leg_length(m: mujoco.MjModel, home: np.ndarray) -> float:
+    """Mean hip-to-foot distance in the posture ``home`` (m)."""
+    hips = _ids(m, mujoco.mjtObj.mjOBJ_JOINT, [f"{leg}_hip" for leg in LEGS])
+    feet = _ids(m, mujoco.mjtObj.mjOBJ_GEOM, [f"{leg}_foot" for leg in LEGS])
+    data = mujoco.MjData(m)
+    data.qpos[:] = home
+    mujoco.mj_kinematics(m, data)
+    return float(np.mean(np.linalg.norm(data.xanchor[hips] - data.geom_xpos[feet], axis=1)))
+
+
+def leg_lengths(base: Body, values: Mapping[str, Sequence[float]]) -> np.ndarray:
+    """The leg length (hip to foot in the start posture, m) of each body variant [B]: what
+    the Froude number of a set on that body uses."""
+    n = len(next(iter(values.values()))) if values else 0
+    out = np.empty(n)
+    for i in range(n):
+        m = variant_model(base, {k: float(v[i]) for k, v in values.items()})
+        key = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_KEY, "home")
+        out[i] = _leg_length(m, m.key_qpos[key] if key >= 0 else m.qpos0)
+    return out
 
 
 def _copy_model(m: mujoco.MjModel) -> mujoco.MjModel:

@@ -20,6 +20,9 @@ LEG_NAMES = ("LF", "LH", "RF", "RH")
 ENGINE_CHOICES = ("mjx", "mujoco")
 ENGINE_HELP = ("Physics engine: mjx (MuJoCo MJX, JAX float32, fused and vmapped; fastest on a GPU) or mujoco "
                "(MuJoCo C float64 in parallel threads; faster on a CPU).")
+SWING_RULE_CHOICES = ("flexor_over_extensor", "flexor_active")  # = quadgait.cpg.SWING_RULES (a test)
+SWING_RULE_HELP = ("Which CPG output picks swing: flexor_over_extensor (y_f > y_e, DESIGN.md reading 3) or "
+                   "flexor_active (y_f > 0).")
 GAIT_SOURCE_CHOICES = ("footfall", "cpg")  # = quadgait.heatmap.GAIT_SOURCES (a test keeps them equal)
 GAIT_SOURCE_HELP = ("Which gait colours the plot: footfall (from the foot contacts) or cpg (the CPG's own stance "
                     "phases, the neural gait).")
@@ -75,6 +78,8 @@ def _config(duration: float, window: float | None, **settings: Any):
 @click.option("--dt", type=float, default=None, help="Time step in s [default: the model's, 0.001].")
 @click.option("--load-signal", type=click.Choice(["foot_normal", "knee_axial"]), default="foot_normal",
               show_default=True, help="Leg load fed back to the flexor (DESIGN.md reading 5).")
+@click.option("--swing-rule", type=click.Choice(SWING_RULE_CHOICES), default="flexor_over_extensor", show_default=True,
+              help=SWING_RULE_HELP)
 @click.option("--model", "model_file", metavar="FILE.xml", default=None, help="MJCF model [default: bundled].")
 @click.option("--speed", "speed_command", type=float, default=None,
               help="Speed command in m/s: the seven speed parameters from the speed schedule.")
@@ -84,7 +89,7 @@ def _config(duration: float, window: float | None, **settings: Any):
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
 @click.option("--plot", "plot_file", metavar="FILE.png", default=None,
               help="Write the gait diagram (footfalls over the CPG's stance phases).")
-def run(assignments, params_file, duration, window, seed, start, dt, load_signal, model_file, speed_command,
+def run(assignments, params_file, duration, window, seed, start, dt, load_signal, swing_rule, model_file, speed_command,
         schedule_file, engine, as_json, plot_file) -> None:
     """Simulate one parameter set (Table 1 by default) and report its gait."""
     from quadgait import body as body_mod
@@ -98,7 +103,8 @@ def run(assignments, params_file, duration, window, seed, start, dt, load_signal
         overrides = {**_schedule_params(speed_command, schedule_file, overrides), **overrides}
     params = from_mapping(overrides, TABLE1)
     base = body_mod.load(model_file) if model_file else body_mod.default_body()
-    config = _config(duration, window, start=start, dt=dt, load_signal=load_signal, engine=engine).validate(base)
+    config = _config(duration, window, start=start, dt=dt, load_signal=load_signal, engine=engine,
+                     swing_rule=swing_rule).validate(base)
     if seed < 0 or seed >= 2**32:
         raise QuadgaitError(f"--seed must be in [0, 2**32), got {seed}")
     if plot_file is not None:
@@ -143,6 +149,7 @@ def run(assignments, params_file, duration, window, seed, start, dt, load_signal
 @click.option("--chunk", type=int, help="Sets per batch (one compile serves all chunks) [from the number of sets].")
 @click.option("--start", type=click.Choice(["random", "trot"]), help="CPG start state [random].")
 @click.option("--load-signal", type=click.Choice(["foot_normal", "knee_axial"]), help="Load fed back to the flexor [foot_normal].")
+@click.option("--swing-rule", type=click.Choice(SWING_RULE_CHOICES), help=SWING_RULE_HELP + " [flexor_over_extensor]")
 @click.option("--dt", type=float, help="Time step in s [the model's, 0.001].")
 @click.option("--engine", type=click.Choice(ENGINE_CHOICES), help=ENGINE_HELP + " [mjx]")
 @click.option("--model", "model_file", metavar="FILE.xml", help="MJCF model [bundled].")
@@ -331,14 +338,16 @@ def demo(out_dir, quiet, engine) -> None:
 @click.option("--start", type=click.Choice(["random", "trot"]), default="random", show_default=True)
 @click.option("--load-signal", type=click.Choice(["foot_normal", "knee_axial"]), default="foot_normal",
               show_default=True)
+@click.option("--swing-rule", type=click.Choice(SWING_RULE_CHOICES), default="flexor_over_extensor", show_default=True,
+              help=SWING_RULE_HELP)
 @click.option("--model", "model_file", metavar="FILE.xml", default=None)
 @click.option("--engine", type=click.Choice(ENGINE_CHOICES), default="mjx", show_default=True, help=ENGINE_HELP)
 @click.option("--out", "out_dir", required=True, metavar="DIR", help="Output directory.")
 @click.option("--overwrite", is_flag=True, help="Replace a different search in --out.")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
 def search(vary_texts, objective, target, gait_source, generations, population, seeds, method, learning_rate, holdout,
-           aggregate, seed, sigma, assignments, params_file, duration, window, start, load_signal, model_file, engine,
-           out_dir, overwrite, quiet) -> None:
+           aggregate, seed, sigma, assignments, params_file, duration, window, start, load_signal, swing_rule, model_file,
+           engine, out_dir, overwrite, quiet) -> None:
     """CMA-ES (or OpenAI-ES) search over parameters; the best set is written to OUT/best.toml."""
     from tqdm import tqdm
 
@@ -356,7 +365,8 @@ def search(vary_texts, objective, target, gait_source, generations, population, 
         gait_source=gait_source, aggregate=aggregate, generations=generations, population=population, seeds=seeds,
         method=method, learning_rate=learning_rate, holdout=holdout, seed=seed,
         sigma=sigma, overrides=tuple(sorted(model_over.items())), body_overrides=tuple(sorted(body_over.items())),
-        duration=duration, window=window, start=start, load_signal=load_signal, model=model_file, engine=engine,
+        duration=duration, window=window, start=start, load_signal=load_signal, swing_rule=swing_rule, model=model_file,
+        engine=engine,
     ).validate()
     enable_compilation_cache()
     bar = tqdm(total=generations, unit="gen", disable=quiet, file=sys.stderr, desc="search", dynamic_ncols=True)
@@ -407,14 +417,16 @@ def search(vary_texts, objective, target, gait_source, generations, population, 
 @click.option("--start", type=click.Choice(["random", "trot"]), default="random", show_default=True)
 @click.option("--load-signal", type=click.Choice(["foot_normal", "knee_axial"]), default="foot_normal",
               show_default=True)
+@click.option("--swing-rule", type=click.Choice(SWING_RULE_CHOICES), default="flexor_over_extensor", show_default=True,
+              help=SWING_RULE_HELP)
 @click.option("--model", "model_file", metavar="FILE.xml", default=None)
 @click.option("--engine", type=click.Choice(ENGINE_CHOICES), default="mjx", show_default=True, help=ENGINE_HELP)
 @click.option("--out", "out_dir", required=True, metavar="DIR", help="Output directory.")
 @click.option("--overwrite", is_flag=True, help="Replace a different atlas in --out.")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
 def atlas(vary_texts, objective, target, gait_source, generations, emitters, batch, seeds, seed, sigma, speed_range,
-          lag_cells, assignments, params_file, duration, window, start, load_signal, model_file, engine, out_dir,
-          overwrite, quiet) -> None:
+          lag_cells, assignments, params_file, duration, window, start, load_signal, swing_rule, model_file, engine,
+          out_dir, overwrite, quiet) -> None:
     """Gait atlas: a quality-diversity search (CMA-MAE, ribs) for the gaits at each speed."""
     from tqdm import tqdm
 
@@ -439,7 +451,7 @@ def atlas(vary_texts, objective, target, gait_source, generations, emitters, bat
         speed_low=low, speed_high=high, speed_cells=cells, lag_cells=lag_cells,
         overrides=tuple(sorted(model_over.items())), body_overrides=tuple(sorted(body_over.items())),
         duration=duration, window=_default_window(duration) if window is None else window, start=start,
-        load_signal=load_signal, engine=engine, model=model_file,
+        load_signal=load_signal, swing_rule=swing_rule, engine=engine, model=model_file,
     ).validate()
     enable_compilation_cache()
     bar = tqdm(total=generations, unit="gen", disable=quiet, file=sys.stderr, desc="atlas", dynamic_ncols=True)

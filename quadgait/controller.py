@@ -63,13 +63,17 @@ def make_controller(
     start: str = "random",
     integrator: str = "exponential",
     substeps: int = 1,
+    swing_rule: str = "flexor_over_extensor",
 ) -> Controller:
     """The controller for ``params`` (Table 1 fields: scalars, or [B, 4] arrays for a NumPy batch, :func:`per_set`).
 
     ``start`` is the CPG start of ``init`` (:func:`quadgait.cpg.initial_state`);
     ``integrator`` and ``substeps`` how ``apply`` advances the CPG over one control step
-    (:data:`quadgait.cpg.INTEGRATORS`; feedback held over the step).
+    (:data:`quadgait.cpg.INTEGRATORS`; feedback held over the step); ``swing_rule`` which
+    output picks the swing targets and gains (:data:`quadgait.cpg.SWING_RULES`).
     """
+    if swing_rule not in cpg.SWING_RULES:
+        raise ValueError(f"unknown swing rule {swing_rule!r}; use one of {', '.join(cpg.SWING_RULES)}")
     if integrator not in cpg.INTEGRATORS:
         raise ValueError(f"unknown CPG integrator {integrator!r}; use one of {', '.join(cpg.INTEGRATORS)}")
 
@@ -82,7 +86,7 @@ def make_controller(
         feed_e, feed1_f = control.hip_feedback(params, theta)  # Eq. (10)
         feed_f = feed1_f + control.load_feedback(params, sensors.load)  # feed2 (DESIGN.md reading 5)
         nxt = cpg.integrate(state, params, feed_e, feed_f, dt, method=integrator, substeps=substeps, xp=xp)  # Eqs. 1-7
-        swing = cpg.in_swing(nxt, xp)  # DESIGN.md reading 3
+        swing = cpg.in_swing(nxt, xp, swing_rule)  # DESIGN.md reading 3 (or its alternative)
         tau = control.hip_torque(params, swing, theta, dtheta, xp)  # Eq. (8)
         force = control.knee_force(params, swing, sensors.knee_length, sensors.knee_velocity, xp)  # Eq. (9)
         return nxt, Command(tau, force, swing)

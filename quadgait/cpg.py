@@ -203,12 +203,19 @@ def integrate(
     return state
 
 
-def in_swing(state: CPGState, xp: Any = None) -> Any:
-    """Swing/stance rule, DESIGN.md reading 3: leg i swings while y_f > y_e, Eqs. (3), (6).
+# Swing/stance rules (SimConfig.swing_rule): DESIGN.md reading 3 and its alternative.
+SWING_RULES = ("flexor_over_extensor", "flexor_active")
+
+
+def in_swing(state: CPGState, xp: Any = None, rule: str = "flexor_over_extensor") -> Any:
+    """Swing/stance rule, Eqs. (3), (6): leg i swings while y_f > y_e (DESIGN.md reading 3,
+    ``"flexor_over_extensor"``), or while y_f > 0 (the alternative reading, ``"flexor_active"``).
 
     Returns a bool [..., 4]; False means stance. Eqs. (8)-(9) pick targets and gains by it.
     """
     y_e, y_f = outputs(state, xp)
+    if rule == "flexor_active":
+        return y_f > 0
     return y_f > y_e
 
 

@@ -226,7 +226,7 @@ def _run_part(body: Body, config: Any, params: Params, c: cpg.CPGState, models: 
     ctrl = np.zeros((size, 1, nu))
     warm = np.zeros((size, nv))
     controller = make_controller(params, start=config.start, integrator=config.cpg_integrator,
-                                 substeps=config.cpg_substeps)
+                                 substeps=config.cpg_substeps, swing_rule=config.swing_rule)
     load = np.zeros((size, 4))  # the first update reads zero loads, as in the MJX engine
     feet = np.zeros((size, 4))
     fell_step = np.full(size, -1, np.int64)

@@ -282,6 +282,7 @@ class SearchSpec:
     start: str = "random"
     load_signal: str = "foot_normal"
     engine: str = "mjx"  # physics engine (quadgait.sim.ENGINES)
+    swing_rule: str = "flexor_over_extensor"  # quadgait.cpg.SWING_RULES
     gait_source: str = "footfall"  # which gait the objective reads (GAIT_SOURCES)
     model: str | None = None
     start_values: tuple[tuple[str, float], ...] = ()  # start point (column, value); default: the base values
@@ -329,6 +330,7 @@ class SearchSpec:
             start=self.start,
             load_signal=self.load_signal,
             engine=self.engine,
+            swing_rule=self.swing_rule,
             chunk=self.population * self.seeds,
             model=self.model,
         )

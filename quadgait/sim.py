@@ -115,6 +115,8 @@ class SimConfig:
     # 0.89 % (4 Euler substeps 0.78 %), at the cost of explicit Euler (experiments/engine_check.py).
     cpg_integrator: str = "exponential"
     cpg_substeps: int = 1  # CPG steps per physics step (feedback held over the physics step)
+    # Which CPG output picks swing (cpg.SWING_RULES): y_f > y_e (DESIGN.md reading 3) or y_f > 0.
+    swing_rule: str = "flexor_over_extensor"
     warmstart: bool = True  # mujoco engine: carry each set's solver warmstart from step to step
 
     def timestep(self, body: Body) -> float:
@@ -170,6 +172,8 @@ class SimConfig:
             raise ConfigError("record_window holds no sample: make it longer than record_interval")
         if self.engine not in ENGINES:
             raise ConfigError(f"engine must be one of {', '.join(ENGINES)}, got {self.engine!r}")
+        if self.swing_rule not in cpg.SWING_RULES:
+            raise ConfigError(f"swing_rule must be one of {', '.join(cpg.SWING_RULES)}, got {self.swing_rule!r}")
         if self.cpg_integrator not in cpg.INTEGRATORS:
             raise ConfigError(
                 f"cpg_integrator must be one of {', '.join(cpg.INTEGRATORS)}, got {self.cpg_integrator!r}"
@@ -377,7 +381,8 @@ def _make_step(body: Body, config: SimConfig, model: Any, params: Params):
     """The fused step of one env: the controller (feedback, Eqs. 1-10; :mod:`quadgait.controller`) -> mjx.step."""
     dt = config.timestep(body)
     controller = make_controller(
-        params, start=config.start, integrator=config.cpg_integrator, substeps=config.cpg_substeps
+        params, start=config.start, integrator=config.cpg_integrator, substeps=config.cpg_substeps,
+        swing_rule=config.swing_rule,
     )
     # Static joint and actuator addresses: slices, not gathers/scatters, in the traced step.
     hip_q, knee_q = _picker(body.hip_qpos), _picker(body.knee_qpos)

@@ -15,7 +15,7 @@ import numpy as np
 
 from quadgait import devices, gait
 from quadgait._version import __version__
-from quadgait.body import Body
+from quadgait.body import Body, leg_lengths
 from quadgait.params import PARAMETER_INFO
 from quadgait.sim import Rollout, SimConfig
 
@@ -31,6 +31,8 @@ def analyze_rollout(rollout: Rollout, body: Body) -> gait.GaitAnalysis:
     gait. Fell or diverged sets are named ``fell`` in both.
     """
     rec = rollout.recording
+    # Froude numbers use each set's own leg length where the sets run on body variants.
+    leg = leg_lengths(body, rollout.body_values) if rollout.body_values else body.leg_length
     return gait.analyze(
         rec.contact,
         rollout.record_dt,
@@ -38,7 +40,7 @@ def analyze_rollout(rollout: Rollout, body: Body) -> gait.GaitAnalysis:
         trunk_quat=rec.trunk_quat,
         loads=rec.load,
         swing=rec.swing,
-        leg_length=body.leg_length,
+        leg_length=leg,
         fell=rollout.fell | rollout.diverged,
     )
 

@@ -202,6 +202,7 @@ class SweepSpec:
     load_signal: str = "foot_normal"
     dt: float | None = None
     engine: str = "mjx"  # physics engine (quadgait.sim.ENGINES)
+    swing_rule: str = "flexor_over_extensor"  # quadgait.cpg.SWING_RULES
     chunk: int | None = None  # sets per batch; None: chosen from the number of sets
     model: str | None = None  # MJCF path; None: the bundled body
     schedule: str | None = None  # speed schedule TOML for a speed axis; None: the bundled one
@@ -215,6 +216,7 @@ class SweepSpec:
             load_signal=self.load_signal,
             dt=self.dt,
             engine=self.engine,
+            swing_rule=self.swing_rule,
         )
 
     def body(self) -> Body:
@@ -645,7 +647,7 @@ def _block(sets, chunk: int, k: int):
 # --- sweep files -----------------------------------------------------------------------
 
 _FILE_KEYS = {
-    "duration", "window", "interval", "start", "load_signal", "dt", "engine", "chunk", "samples",
+    "duration", "window", "interval", "start", "load_signal", "swing_rule", "dt", "engine", "chunk", "samples",
     "sampling", "seed", "replicates", "model", "schedule",
 }
 

@@ -95,3 +95,18 @@ def test_bad_model_file(tmp_path):
     legless.write_text('<mujoco><worldbody><geom name="floor" type="plane" size="1 1 1"/></worldbody></mujoco>')
     with pytest.raises(BodyError, match="no joint named 'LF_hip'"):
         B.load(legless)
+
+
+def test_froude_uses_each_variants_own_leg_length():
+    """A shorter thigh makes a shorter leg, and the set's Froude number uses it."""
+    from quadgait import params as P
+    from quadgait.sim import SimConfig, simulate
+    from quadgait.summary import analyze_rollout
+
+    base = B.default_body()
+    legs = B.leg_lengths(base, {"thigh_length": [0.09, 0.07]})
+    assert legs[0] == pytest.approx(base.leg_length) and legs[1] == pytest.approx(base.leg_length - 0.02, abs=1e-9)
+    r = simulate(P.broadcast(P.TABLE1, 2), seeds=[0, 1], body=B.variants({"thigh_length": [0.09, 0.07]}, base),
+                 config=SimConfig(duration=1.0, record_window=0.5, engine="mujoco"))
+    a = analyze_rollout(r, base)
+    np.testing.assert_allclose(a.froude, a.speed ** 2 / (9.81 * legs))

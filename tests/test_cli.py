@@ -36,6 +36,7 @@ def _run_main(capsys, argv):
         (["run", "--bogus"], "No such option"),
         (["run", "--start", "gallop"], "Invalid value for '--start'"),
         (["run", "--engine", "warp"], "Invalid value for '--engine'"),
+        (["run", "--swing-rule", "y_f"], "Invalid value for '--swing-rule'"),
         (["search", "--vary", "k2=0:0.1", "--target", "1", "--gait-source", "feet", "--out", "x"],
          "Invalid value for '--gait-source'"),
         (["plot", "heatmap", "nowhere", "--x", "k2", "--y", "s", "--gait-source", "neural"],

@@ -333,3 +333,28 @@ def test_the_neural_gait_is_reported_beside_the_footfall_gait(batch4):
     rec = batch4.recording
     assert gait.analyze(~np.asarray(rec.swing), batch4.record_dt, fell=batch4.fell | batch4.diverged).gait.tolist() \
         == a.cpg_gait.tolist()
+
+
+def test_the_alternative_swing_rule():
+    """swing_rule="flexor_active" swings while y_f > 0 (DESIGN.md reading 3's alternative), on both
+    engines through the same controller; it is in the provenance and a sweep's digest."""
+    from quadgait import cli, sweep as sw
+    from quadgait.summary import provenance
+
+    assert tuple(cli.SWING_RULE_CHOICES) == cpg.SWING_RULES
+    state = cpg.CPGState(*(np.asarray(x, np.float64) for x in ([0.5, 0.5, -0.1, 0.2], [0.2, 0.7, 0.3, -0.1],
+                                                               [0.0] * 4, [0.0] * 4)))
+    assert cpg.in_swing(state).tolist() == [False, True, True, False]  # y_f > y_e
+    assert cpg.in_swing(state, rule="flexor_active").tolist() == [True, True, True, False]  # y_f > 0
+    with pytest.raises(ConfigError, match="swing_rule must be one of"):
+        SimConfig(swing_rule="flexor").validate(B.default_body())
+    with pytest.raises(ValueError, match="unknown swing rule"):
+        make_controller(P.TABLE1, swing_rule="flexor")
+    config = dataclasses.replace(TINY_C, swing_rule="flexor_active", duration=1.0, record_window=0.5)
+    alt = simulate(P.TABLE1, seeds=0, config=config)
+    default = simulate(P.TABLE1, seeds=0, config=dataclasses.replace(config, swing_rule="flexor_over_extensor"))
+    assert not np.array_equal(alt.recording.swing, default.recording.swing)
+    assert provenance(B.default_body(), config)["settings"]["swing_rule"] == "flexor_active"
+    spec = sw.SweepSpec(axes=(sw.parse_axis("k2=0,0.08"),))
+    assert spec.digest(B.default_body()) != dataclasses.replace(spec, swing_rule="flexor_active").digest(B.default_body())
+    assert dataclasses.replace(spec, swing_rule="flexor_active").config().swing_rule == "flexor_active"
