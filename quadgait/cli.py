@@ -541,7 +541,10 @@ def plot_profile(out_dir, x, output, gait_source) -> None:
 @click.argument("video", metavar="VIDEO.mp4|VIDEO.gif")
 @click.option("--set", "assignments", multiple=True, metavar="NAME=VALUE", help="Override a parameter. Repeatable.")
 @click.option("--params", "params_file", metavar="FILE.toml", help="Parameter file.")
-@click.option("--duration", type=float, default=3.0, show_default=True, help="Simulated (and shown) seconds.")
+@click.option("--duration", type=float, default=3.0, show_default=True, help="Simulated seconds.")
+@click.option("--window", type=float, default=None, help="Shown seconds, the last of the run [all of it].")
+@click.option("--playback", type=float, default=1.0, show_default=True,
+              help="Playback speed: 0.25 shows the run four times slower.")
 @click.option("--seed", type=int, default=0, show_default=True)
 @click.option("--start", type=click.Choice(["random", "trot"]), default="random", show_default=True)
 @click.option("--model", "model_file", metavar="FILE.xml", default=None)
@@ -551,8 +554,8 @@ def plot_profile(out_dir, x, output, gait_source) -> None:
 @click.option("--camera", type=click.Choice(["track", "side", "back"]), default="track", show_default=True,
               help="A camera that follows the trunk.")
 @click.option("--engine", type=click.Choice(ENGINE_CHOICES), default="mjx", show_default=True, help=ENGINE_HELP)
-def render(video, assignments, params_file, duration, seed, start, model_file, fps, width, height, camera,
-           engine) -> None:
+def render(video, assignments, params_file, duration, window, playback, seed, start, model_file, fps, width, height,
+           camera, engine) -> None:
     """A video of one parameter set (MuJoCo's offscreen renderer; MUJOCO_GL=egl by default)."""
     from quadgait import body as body_mod
     from quadgait import render as render_mod
@@ -566,20 +569,25 @@ def render(video, assignments, params_file, duration, seed, start, model_file, f
     _check_writable(path, suffixes=(".mp4", ".gif"))
     if not (0 < fps <= 120):
         raise QuadgaitError(f"--fps must be in (0, 120], got {fps}")
+    if not (0 < playback <= 4):
+        raise QuadgaitError(f"--playback must be in (0, 4], got {playback}")
+    window = duration if window is None else window
     ok, why = render_mod.rendering_available()
     if not ok:
         raise render_mod.RenderUnavailable(why)
     overrides, body_values = _model_overrides(assignments, params_file)
     params = from_mapping(overrides, TABLE1)
     base = body_mod.load(model_file) if model_file else body_mod.default_body()
-    config = SimConfig(duration=duration, record_window=duration, record_interval=1.0 / fps, start=start,
+    config = SimConfig(duration=duration, record_window=window, record_interval=playback / fps, start=start,
                        record_qpos=True, engine=engine).validate(base)
     target = body_mod.variants([body_values], base) if body_values else base
     enable_compilation_cache()
     rollout = simulate(params, seeds=seed, body=target, config=config)
-    written = render_mod.render_rollout(rollout, base, path, fps=fps, width=width, height=height, camera=camera)
+    written = render_mod.render_rollout(rollout, base, path, fps=fps, speed=playback, width=width, height=height,
+                                        camera=camera)
     state = "fell" if rollout.fell[0] else ("diverged" if rollout.diverged[0] else "ok")
-    click.echo(f"video: {written} ({duration:g} s, {state}, speed {rollout.speed()[0]:.2f} m/s)")
+    click.echo(f"video: {written} (the last {window:g} s of {duration:g} s at {playback:g}x, {state}, "
+               f"speed {rollout.speed()[0]:.2f} m/s)")
 
 
 def _schedule_params(speed: float, schedule_file: str | None, overrides: dict[str, float]) -> dict[str, float]:

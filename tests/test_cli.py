@@ -123,9 +123,30 @@ def test_render_command_writes_a_video(tmp_path):
         assert im.size == (160, 120) and im.n_frames == 6  # 0.3 s at 20 fps
 
 
+def test_render_shows_the_last_seconds_slowed_down(tmp_path):
+    """--window 0.3 --playback 0.5 at 20 fps: 0.3 s of the run in 12 frames (one per 25 ms of the run)."""
+    from quadgait.render import rendering_available
+
+    ok, why = rendering_available()
+    if not ok:
+        pytest.skip(f"offscreen rendering unavailable here: {why}")
+    video = tmp_path / "slow.gif"
+    proc = subprocess.run([sys.executable, "-m", "quadgait.cli", "render", str(video), "--duration", "0.6",
+                           "--window", "0.3", "--playback", "0.5", "--fps", "20", "--width", "96", "--height", "64",
+                           "--engine", "mujoco"], capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    from PIL import Image
+
+    with Image.open(video) as im:
+        assert im.n_frames == 12 and im.info["duration"] == 50  # ms per frame: 20 fps
+    assert "the last 0.3 s of 0.6 s at 0.5x" in proc.stdout
+
+
 def test_render_refuses_a_bad_suffix(capsys):
     code, out, err = _run_main(capsys, ["render", "clip.avi"])
     assert code == 2 and "must end in .mp4 or .gif" in err
+    code, out, err = _run_main(capsys, ["render", "clip.gif", "--playback", "0"])
+    assert code == 2 and "--playback must be in (0, 4]" in err
 
 
 def test_printed_phases_wrap_around_the_stride():
