@@ -158,19 +158,46 @@ def run(assignments, params_file, duration, window, seed, start, dt, load_signal
 @click.option("--ray", "ray_address", metavar="ADDRESS", default=None,
               help="Run the chunks as Ray tasks: 'local' starts Ray here, else a cluster address ('auto', host:port).")
 @click.option("--no-plot", is_flag=True, help="Do not write the heatmap / profile at the end.")
+@click.option("--objective", default=None,
+              help="Also rank the sets by a search objective (lower is better), e.g. pattern:canter or "
+                   "speed:1.5+regular, and print the best five.")
+@click.option("--gait-source", type=click.Choice(GAIT_SOURCE_CHOICES), default="footfall", show_default=True,
+              help="Which gait the --objective reads.")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
-def sweep(axis_texts, assignments, params_file, sweep_file, out_dir, overwrite, ray_address, no_plot, quiet, model_file,
-          **options) -> None:
+def sweep(axis_texts, assignments, params_file, sweep_file, out_dir, overwrite, ray_address, no_plot, objective,
+          gait_source, quiet, model_file, **options) -> None:
     """Run (or resume) a batched parameter sweep into --out; a heatmap at the end."""
     spec = _sweep_spec(axis_texts, assignments, params_file, sweep_file, model_file, options)
     if out_dir is None:
         raise QuadgaitError("--out DIR is required")
+    if objective is not None:
+        from quadgait.search import parse_objective
+
+        parse_objective(objective)  # a bad objective is refused before anything runs
     map_chunks = None
     if ray_address is not None:
         from quadgait.distributed import ray_map_chunks
 
         map_chunks = ray_map_chunks(ray_address)
     _run_sweep_cli(spec, Path(out_dir), overwrite=overwrite, plot=not no_plot, quiet=quiet, map_chunks=map_chunks)
+    if objective is not None:
+        _print_ranking(Path(out_dir), spec, objective, gait_source)
+
+
+def _print_ranking(out: Path, spec, objective: str, gait_source: str, top: int = 5) -> None:
+    """The sets of a finished sweep with the lowest score of a search objective."""
+    from quadgait import search as se
+    from quadgait import sweep as sw
+
+    table = sw.load(out)
+    table["score"] = se.score(table, objective, None, gait_source)
+    best = table.nsmallest(top, "score", keep="first")
+    axes = [a.column for a in spec.axes]
+    gait_col = "gait" if gait_source == "footfall" else "cpg_gait"
+    click.echo(f"best by {objective} ({gait_source} gait):")
+    for _, r in best.iterrows():
+        values = ", ".join(f"{c}={r[c]:.4g}" for c in axes)
+        click.echo(f"  score {r['score']:.4g}: {r[gait_col]}, {r['speed_mps']:.2f} m/s, seed {r['seed']}; {values}")
 
 
 def _split_assignments(assignments: tuple[str, ...]) -> tuple[dict[str, float], dict[str, float]]:

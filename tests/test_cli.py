@@ -174,6 +174,19 @@ def test_sweep_prints_and_plots_both_gaits(capsys, tmp_path):
     plots = sorted(p.name for p in (out / "_plots").iterdir())
     name = "heatmap_load_feedback_gain_descending_drive"
     assert plots == [f"{name}.png", f"{name}_cpg.png"]
+    code, text, err = _run_main(capsys, ["sweep", "--axis", "k2=0,0.08", "--axis", "s=1.6,1.71", "--duration", "1",
+                                         "--out", str(out), "--engine", "mujoco", "--quiet", "--no-plot",
+                                         "--objective", "pattern:trot"])
+    assert code == 0, err  # resumed: nothing runs, the ranking is printed from the table
+    lines = text.splitlines()
+    i = lines.index("best by pattern:trot (footfall gait):")
+    ranked = lines[i + 1:i + 5]
+    assert len(ranked) == 4 and all(line.startswith("  score ") for line in ranked)
+    scores = [float(line.split()[1].rstrip(":")) for line in ranked]
+    assert scores == sorted(scores)
+    code, _, err = _run_main(capsys, ["sweep", "--axis", "k2=0,0.08", "--out", str(tmp_path / "bad"),
+                                      "--objective", "pattern:flying"])
+    assert code == 2 and "target for pattern" in err and not (tmp_path / "bad").exists()
     code, text, err = _run_main(capsys, ["plot", "heatmap", str(out), "--x", "s", "--y", "k2", "--gait-source", "cpg"])
     assert code == 0, err
     assert (out / "_plots" / "heatmap_s_k2_cpg.png").exists()
