@@ -62,7 +62,8 @@ def evaluate(unit: np.ndarray, generation: int, starts: int, seed: int, target: 
     sets.index.name = "set_id"
     spec = _spec(len(sets))
     runs = sw.run_chunk(spec, sets.drop(columns=["candidate", "role"]), spec.body())
-    runs["candidate"], runs["role"], runs["generation"] = sets["candidate"].to_numpy(), sets["role"].to_numpy(), generation
+    runs["candidate"], runs["role"] = sets["candidate"].to_numpy(), sets["role"].to_numpy()
+    runs["generation"] = generation
     runs["pattern_score"] = se.score(runs, f"pattern:{target}")
     scores = np.zeros(n)
     for c in range(n):

@@ -45,7 +45,8 @@ def knot_search(target: float, previous: dict[str, float], faster: bool, args, w
         lo, hi = sorted((previous[name], limit))
         vary.append(se.Vary(name, "model", lo, hi))
     spec = se.SearchSpec(
-        vary=tuple(vary), objective="speed+regular", gait_source="footfall", target=target, generations=args.generations,
+        vary=tuple(vary), objective="speed+regular", gait_source="footfall", target=target,
+        generations=args.generations,
         population=args.population, seeds=2, seed=int(target * 100), duration=args.duration,
         window=args.duration / 2, start_values=tuple(previous.items()),
     )

@@ -373,8 +373,8 @@ def demo(out_dir, quiet, engine) -> None:
 @click.option("--overwrite", is_flag=True, help="Replace a different search in --out.")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
 def search(vary_texts, objective, target, gait_source, generations, population, seeds, method, learning_rate, holdout,
-           aggregate, seed, sigma, assignments, params_file, duration, window, start, load_signal, swing_rule, model_file,
-           engine, out_dir, overwrite, quiet) -> None:
+           aggregate, seed, sigma, assignments, params_file, duration, window, start, load_signal, swing_rule,
+           model_file, engine, out_dir, overwrite, quiet) -> None:
     """CMA-ES (or OpenAI-ES) search over parameters; the best set is written to OUT/best.toml."""
     from tqdm import tqdm
 
@@ -495,8 +495,9 @@ def atlas(vary_texts, objective, target, gait_source, generations, emitters, bat
         click.echo(f"quadgait: interrupted; finished generations are saved in {out_dir}: rerun to resume", err=True)
         sys.exit(130)
     bar.close()
-    click.echo(f"atlas: {report.generations_done} generations ({report.generations_run} run now, {report.wall_s:.1f} s, "
-               f"{report.runs_evaluated} runs in all); {report.cells_filled} of {report.cells_total} cells filled")
+    click.echo(f"atlas: {report.generations_done} generations ({report.generations_run} run now, "
+               f"{report.wall_s:.1f} s, {report.runs_evaluated} runs in all); "
+               f"{report.cells_filled} of {report.cells_total} cells filled")
     click.echo("gaits (cells): " + ", ".join(f"{g} {n}" for g, n in report.gaits.items()))
     click.echo(f"elites: {Path(out_dir) / 'elites.parquet'}; picture: {Path(out_dir) / 'coverage.png'}")
 

@@ -356,5 +356,6 @@ def test_the_alternative_swing_rule():
     assert not np.array_equal(alt.recording.swing, default.recording.swing)
     assert provenance(B.default_body(), config)["settings"]["swing_rule"] == "flexor_active"
     spec = sw.SweepSpec(axes=(sw.parse_axis("k2=0,0.08"),))
-    assert spec.digest(B.default_body()) != dataclasses.replace(spec, swing_rule="flexor_active").digest(B.default_body())
+    body = B.default_body()
+    assert spec.digest(body) != dataclasses.replace(spec, swing_rule="flexor_active").digest(body)
     assert dataclasses.replace(spec, swing_rule="flexor_active").config().swing_rule == "flexor_active"
