@@ -88,7 +88,16 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--sigma", type=float, default=0.3)
     ap.add_argument("--out", default="runs/campaign")
+    ap.add_argument("--bounds", action="append", default=[], metavar="NAME=LO:HI",
+                    help="Another range for one of the varied parameters (readable name). Repeatable.")
     args = ap.parse_args()
+    for text in args.bounds:
+        name, _, rng = text.partition("=")
+        if name not in VARY:
+            raise SystemExit(f"--bounds: {name!r} is not varied here; varied: {', '.join(VARY)}")
+        lo, hi = (float(x) for x in rng.split(":"))
+        VARY[name] = (lo, hi)
+        (BODY if name in BODY else SPEED)[name] = (lo, hi)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     x0 = np.full(len(VARY), 0.5)
