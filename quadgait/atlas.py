@@ -32,8 +32,6 @@ Output directory::
 from __future__ import annotations
 
 import dataclasses
-import hashlib
-import json
 import math
 import pickle
 import time
@@ -43,12 +41,12 @@ from typing import Any
 
 import numpy as np
 
-from quadgait._version import __version__
 from quadgait.body import Body
 from quadgait.errors import QuadgaitError
 from quadgait.gait import GAIT_SOURCES, LEGS, source_columns
-from quadgait.search import Vary, _start_point, parse_objective, score
-from quadgait.sweep import Axis, SweepSpec, ensure_writable_dir, run_chunk, write_atomic
+from quadgait.search import (Vary, _atomic_pickle, _candidates_table, _start_point, parse_objective, prepare_output,
+                             score, spec_digest, spec_json)
+from quadgait.sweep import Axis, SweepSpec, run_chunk, write_atomic
 
 __all__ = ["AtlasSpec", "AtlasError", "AtlasReport", "run_atlas", "read_elites", "family", "coverage_plot"]
 
@@ -150,35 +148,13 @@ class AtlasSpec:
         }
 
     def to_json(self) -> dict[str, Any]:
-        d = dataclasses.asdict(self)
-        d["vary"] = [dataclasses.asdict(v) for v in self.vary]
-        d["overrides"] = dict(self.overrides)
-        d["body_overrides"] = dict(self.body_overrides)
-        d["start_values"] = dict(self.start_values)
-        return d
+        return spec_json(self)
 
     def digest(self, body: Body) -> str:
-        payload = {k: v for k, v in self.to_json().items() if k != "generations"}
-        payload = {"spec": payload, "model_sha256": body.xml_hash, "quadgait": __version__}
-        return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()
+        return spec_digest(self, body)
 
 
 # --- evaluation --------------------------------------------------------------------------
-
-
-def _runs_table(spec: AtlasSpec, unit: np.ndarray, generation: int):
-    """One row per candidate x start: the candidate's values, its index, the start's seed."""
-    import pandas as pd
-
-    values = {v.column: v.low + unit[:, j] * (v.high - v.low) for j, v in enumerate(spec.vary)}
-    frame = pd.DataFrame(values)
-    frame = frame.loc[frame.index.repeat(spec.seeds)].reset_index(drop=True)
-    frame["candidate"] = np.repeat(np.arange(len(unit)), spec.seeds)
-    frame["replicate"] = np.tile(np.arange(spec.seeds), len(unit))
-    starts = np.random.SeedSequence([spec.seed, generation]).generate_state(spec.seeds).astype(np.int64)
-    frame["seed"] = np.tile(starts, len(unit))
-    frame.index.name = "set_id"
-    return frame
 
 
 def _summaries(spec: AtlasSpec, runs) -> dict[str, np.ndarray]:
@@ -219,7 +195,7 @@ def _summaries(spec: AtlasSpec, runs) -> dict[str, np.ndarray]:
 
 def evaluate(spec: AtlasSpec, unit: np.ndarray, generation: int, body: Body):
     """Per-candidate summaries and the per-run table of one generation."""
-    sets = _runs_table(spec, unit, generation)
+    sets = _candidates_table(spec, unit, generation)  # search's: the same starts for every candidate
     runs = run_chunk(spec.sweep_spec(), sets, body)
     runs["score"] = score(runs, spec.objective, spec.target, spec.gait_source)
     runs["candidate"] = sets["candidate"].to_numpy()
@@ -329,30 +305,16 @@ def run_atlas(
     sweep_spec = spec.sweep_spec()
     body = sweep_spec.body()
     x0 = _start_point(spec, body)  # the base values in the unit cube (AtlasSpec has search's fields)
-    probe = _runs_table(spec, np.stack([np.zeros(len(spec.vary)), np.ones(len(spec.vary)), x0]), 0)
+    probe = _candidates_table(spec, np.stack([np.zeros(len(spec.vary)), np.ones(len(spec.vary)), x0]), 0)
     check_design(dataclasses.replace(sweep_spec, chunk=len(probe)), probe, body)
-    out = Path(out)
-    digest = spec.digest(body)
-    manifest_path, state_path = out / "_atlas.json", out / "state.pkl"
-    if out.exists() and not out.is_dir():
-        raise AtlasError(f"output {str(out)!r} is a file, not a directory")
-    if manifest_path.exists():
-        old = json.loads(manifest_path.read_text())
-        if old.get("atlas_sha256") != digest and not overwrite:
-            raise AtlasError(f"{str(out)!r} holds a different atlas; use --overwrite or another --out")
-        if old.get("atlas_sha256") != digest or overwrite:
-            for p in out.glob("runs-*.parquet"):
-                p.unlink()
-            for name in ("_atlas.json", "state.pkl", "elites.parquet", "coverage.png"):
-                (out / name).unlink(missing_ok=True)
-    ensure_writable_dir(out, AtlasError)
-    if not manifest_path.exists():
-        from quadgait.summary import provenance
+    from quadgait.summary import provenance
 
-        manifest = {"kind": "quadgait-atlas", "atlas_sha256": digest, "spec": spec.to_json(), "grid": spec.grid(),
-                    "provenance": provenance(body, sweep_spec.config()),
-                    "created": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
-        write_atomic(manifest_path, lambda p: p.write_text(json.dumps(manifest, indent=2)))
+    out = Path(out)
+    state_path = out / "state.pkl"
+    prepare_output(out, "atlas", spec.digest(body),
+                   lambda: {"spec": spec.to_json(), "grid": spec.grid(),
+                            "provenance": provenance(body, sweep_spec.config())},
+                   ("runs-*.parquet", "state.pkl", "elites.parquet", "coverage.png"), overwrite, AtlasError)
 
     if state_path.exists():
         saved = pickle.loads(state_path.read_bytes())
@@ -388,10 +350,6 @@ def run_atlas(
                        cells_total=int(np.prod(grid["cells"])), runs_evaluated=len(evaluations) * spec.seeds,
                        wall_s=time.perf_counter() - start,
                        gaits=elites["gait"].value_counts().to_dict() if len(elites) else {})
-
-
-def _atomic_pickle(path: Path, obj: Any) -> None:
-    write_atomic(path, lambda p: p.write_bytes(pickle.dumps(obj)))
 
 
 # --- the picture ---------------------------------------------------------------------------

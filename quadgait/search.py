@@ -336,17 +336,55 @@ class SearchSpec:
         )
 
     def to_json(self) -> dict[str, Any]:
-        d = dataclasses.asdict(self)
-        d["vary"] = [dataclasses.asdict(v) for v in self.vary]
-        d["overrides"] = dict(self.overrides)
-        d["body_overrides"] = dict(self.body_overrides)
-        d["start_values"] = dict(self.start_values)
-        return d
+        return spec_json(self)
 
     def digest(self, body: Body) -> str:
-        payload = {k: v for k, v in self.to_json().items() if k != "generations"}
-        payload = {"spec": payload, "model_sha256": body.xml_hash, "quadgait": __version__}
-        return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()
+        return spec_digest(self, body)
+
+
+def spec_json(spec) -> dict[str, Any]:
+    """A search-like spec (vary, overrides, body_overrides, start_values) as plain JSON."""
+    d = dataclasses.asdict(spec)
+    d["vary"] = [dataclasses.asdict(v) for v in spec.vary]
+    d["overrides"] = dict(spec.overrides)
+    d["body_overrides"] = dict(spec.body_overrides)
+    d["start_values"] = dict(spec.start_values)
+    return d
+
+
+def spec_digest(spec, body: Body) -> str:
+    """sha256 of a search-like spec less ``generations`` (more of them resume), the model and the version."""
+    payload = {k: v for k, v in spec_json(spec).items() if k != "generations"}
+    payload = {"spec": payload, "model_sha256": body.xml_hash, "quadgait": __version__}
+    return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()
+
+
+def prepare_output(out: Path, kind: str, digest: str, manifest: Callable[[], dict[str, Any]], owned: tuple[str, ...],
+                   overwrite: bool, error: type[QuadgaitError]) -> None:
+    """Make ``out`` ready for a search-like run of ``kind`` (``"search"``, ``"atlas"``).
+
+    ``out/_<kind>.json`` holds the run's digest under ``<kind>_sha256``. A different run there is
+    refused unless ``overwrite``; then its files (the glob patterns ``owned``) are removed. A
+    new directory gets the manifest ``manifest()`` with the kind and digest added.
+    """
+    path = out / f"_{kind}.json"
+    key = f"{kind}_sha256"
+    if out.exists() and not out.is_dir():
+        raise error(f"output {str(out)!r} is a file, not a directory")
+    if path.exists():
+        old = json.loads(path.read_text())
+        if old.get(key) != digest and not overwrite:
+            raise error(f"{str(out)!r} holds a different {kind}; use --overwrite or another --out")
+        if old.get(key) != digest or overwrite:
+            for pattern in owned:
+                for p in out.glob(pattern):
+                    p.unlink()
+            path.unlink(missing_ok=True)
+    ensure_writable_dir(out, error)
+    if not path.exists():
+        doc = {"kind": f"quadgait-{kind}", key: digest, **manifest(),
+               "created": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
+        write_atomic(path, lambda p: p.write_text(json.dumps(doc, indent=2)))
 
 
 # --- the optimiser ---------------------------------------------------------------------
@@ -543,33 +581,13 @@ def run_search(
     # Check every bound as a parameter value before anything is written.
     probe = _candidates_table(spec, np.stack([np.zeros(len(spec.vary)), np.ones(len(spec.vary)), x0]), 0)
     check_design(dataclasses.replace(sweep_spec, chunk=len(probe)), probe, body)
-    out = Path(out)
-    digest = spec.digest(body)
-    manifest_path = out / "_search.json"
-    state_path = out / "state.pkl"
-    if out.exists() and not out.is_dir():
-        raise SearchError(f"output {str(out)!r} is a file, not a directory")
-    if manifest_path.exists():
-        old = json.loads(manifest_path.read_text())
-        if old.get("search_sha256") != digest and not overwrite:
-            raise SearchError(
-                f"{str(out)!r} holds a different search; use --overwrite or another --out"
-            )
-        if old.get("search_sha256") != digest or overwrite:
-            for name in ("_search.json", "state.pkl", "history.parquet", "best.toml"):
-                (out / name).unlink(missing_ok=True)
-    ensure_writable_dir(out, SearchError)
-    if not manifest_path.exists():
-        from quadgait.summary import provenance
+    from quadgait.summary import provenance
 
-        manifest = {
-            "kind": "quadgait-search",
-            "search_sha256": digest,
-            "spec": spec.to_json(),
-            "provenance": provenance(body, sweep_spec.config()),
-            "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
-        }
-        write_atomic(manifest_path, lambda p: p.write_text(json.dumps(manifest, indent=2)))
+    out = Path(out)
+    state_path = out / "state.pkl"
+    prepare_output(out, "search", spec.digest(body),
+                   lambda: {"spec": spec.to_json(), "provenance": provenance(body, sweep_spec.config())},
+                   ("state.pkl", "history.parquet", "best.toml"), overwrite, SearchError)
 
     if state_path.exists():
         saved = pickle.loads(state_path.read_bytes())
