@@ -336,6 +336,64 @@ def demo(out_dir, quiet, engine) -> None:
     _run_sweep_cli(spec, Path(out_dir), overwrite=False, plot=True, quiet=quiet)
 
 
+def _run_options(what: str):
+    """The options ``search`` and ``atlas`` share: fixed values, the run's settings, the output."""
+    options = [
+        click.option("--set", "assignments", multiple=True, metavar="NAME=VALUE", help="A fixed override. Repeatable."),
+        click.option("--params", "params_file", metavar="FILE.toml",
+                     help="Fixed overrides (and start point) from a file."),
+        click.option("--duration", type=float, default=8.0, show_default=True),
+        click.option("--window", type=float, default=None, help="Final seconds analysed [min(4, duration/2)]."),
+        click.option("--start", type=click.Choice(["random", "trot"]), default="random", show_default=True),
+        click.option("--load-signal", type=click.Choice(["foot_normal", "knee_axial"]), default="foot_normal",
+                     show_default=True),
+        click.option("--swing-rule", type=click.Choice(SWING_RULE_CHOICES), default="flexor_over_extensor",
+                     show_default=True, help=SWING_RULE_HELP),
+        click.option("--model", "model_file", metavar="FILE.xml", default=None),
+        click.option("--engine", type=click.Choice(ENGINE_CHOICES), default="mjx", show_default=True, help=ENGINE_HELP),
+        click.option("--out", "out_dir", required=True, metavar="DIR", help="Output directory."),
+        click.option("--overwrite", is_flag=True, help=f"Replace a different {what} in --out."),
+        click.option("--quiet", is_flag=True, help="No progress bar."),
+    ]
+
+    def apply(command):
+        for option in reversed(options):
+            command = option(command)
+        return command
+
+    return apply
+
+
+def _fixed_values(assignments, params_file) -> tuple[tuple[tuple[str, float], ...], tuple[tuple[str, float], ...]]:
+    """The fixed model and body values of a search or an atlas (``--params``, then ``--set``), sorted."""
+    model_over, body_over = _model_overrides((), params_file)
+    fixed_model, fixed_body = _split_assignments(assignments)
+    model_over.update(fixed_model)
+    body_over.update(fixed_body)
+    return tuple(sorted(model_over.items())), tuple(sorted(body_over.items()))
+
+
+def _by_generation(run, total: int, desc: str, quiet: bool, postfix, out_dir):
+    """``run(on_generation)`` under a progress bar of generations; Ctrl-C says how to resume (exit 130)."""
+    from tqdm import tqdm
+
+    bar = tqdm(total=total, unit="gen", disable=quiet, file=sys.stderr, desc=desc, dynamic_ncols=True)
+
+    def on_generation(row: dict[str, Any]) -> None:
+        bar.n = row["generation"] + 1
+        bar.set_postfix(**postfix(row))
+        bar.refresh()
+
+    try:
+        result = run(on_generation)
+    except KeyboardInterrupt:
+        bar.close()
+        click.echo(f"quadgait: interrupted; finished generations are saved in {out_dir}: rerun to resume", err=True)
+        sys.exit(130)
+    bar.close()  # (not on an error: its message stays the only line)
+    return result
+
+
 @cli.command()
 @click.option("--vary", "vary_texts", multiple=True, metavar="NAME=LO:HI",
               help="A searched parameter (model or body) with its bounds. Repeatable.")
@@ -358,58 +416,27 @@ def demo(out_dir, quiet, engine) -> None:
               help="Score of a candidate over its starts.")
 @click.option("--seed", type=int, default=0, show_default=True)
 @click.option("--sigma", type=float, default=0.25, show_default=True, help="Initial step, fraction of each range.")
-@click.option("--set", "assignments", multiple=True, metavar="NAME=VALUE", help="A fixed override. Repeatable.")
-@click.option("--params", "params_file", metavar="FILE.toml", help="Fixed overrides (and start point) from a file.")
-@click.option("--duration", type=float, default=8.0, show_default=True)
-@click.option("--window", type=float, default=None, help="Final seconds analysed [min(4, duration/2)].")
-@click.option("--start", type=click.Choice(["random", "trot"]), default="random", show_default=True)
-@click.option("--load-signal", type=click.Choice(["foot_normal", "knee_axial"]), default="foot_normal",
-              show_default=True)
-@click.option("--swing-rule", type=click.Choice(SWING_RULE_CHOICES), default="flexor_over_extensor", show_default=True,
-              help=SWING_RULE_HELP)
-@click.option("--model", "model_file", metavar="FILE.xml", default=None)
-@click.option("--engine", type=click.Choice(ENGINE_CHOICES), default="mjx", show_default=True, help=ENGINE_HELP)
-@click.option("--out", "out_dir", required=True, metavar="DIR", help="Output directory.")
-@click.option("--overwrite", is_flag=True, help="Replace a different search in --out.")
-@click.option("--quiet", is_flag=True, help="No progress bar.")
+@_run_options("search")
 def search(vary_texts, objective, target, gait_source, generations, population, seeds, method, learning_rate, holdout,
            aggregate, seed, sigma, assignments, params_file, duration, window, start, load_signal, swing_rule,
            model_file, engine, out_dir, overwrite, quiet) -> None:
     """CMA-ES (or OpenAI-ES) search over parameters; the best set is written to OUT/best.toml."""
-    from tqdm import tqdm
-
     from quadgait import search as se
     from quadgait.cache import enable_compilation_cache
 
-    model_over, body_over = _model_overrides((), params_file)
-    fixed_model, fixed_body = _split_assignments(assignments)
-    model_over.update(fixed_model)
-    body_over.update(fixed_body)
-    if window is None:
-        window = _default_window(duration)
+    overrides, body_overrides = _fixed_values(assignments, params_file)
     spec = se.SearchSpec(
         vary=tuple(se.parse_vary(t) for t in vary_texts), objective=objective, target=target,
         gait_source=gait_source, aggregate=aggregate, generations=generations, population=population, seeds=seeds,
-        method=method, learning_rate=learning_rate, holdout=holdout, seed=seed,
-        sigma=sigma, overrides=tuple(sorted(model_over.items())), body_overrides=tuple(sorted(body_over.items())),
-        duration=duration, window=window, start=start, load_signal=load_signal, swing_rule=swing_rule, model=model_file,
-        engine=engine,
+        method=method, learning_rate=learning_rate, holdout=holdout, seed=seed, sigma=sigma, overrides=overrides,
+        body_overrides=body_overrides, duration=duration,
+        window=_default_window(duration) if window is None else window, start=start, load_signal=load_signal,
+        swing_rule=swing_rule, model=model_file, engine=engine,
     ).validate()
     enable_compilation_cache()
-    bar = tqdm(total=generations, unit="gen", disable=quiet, file=sys.stderr, desc="search", dynamic_ncols=True)
-
-    def on_generation(row: dict[str, Any]) -> None:
-        bar.n = row["generation"] + 1
-        bar.set_postfix(best=f"{row['best_so_far']:.4g}")
-        bar.refresh()
-
-    try:
-        report = se.run_search(spec, Path(out_dir), overwrite=overwrite, on_generation=on_generation)
-    except KeyboardInterrupt:
-        bar.close()
-        click.echo(f"quadgait: interrupted; finished generations are saved in {out_dir}: rerun to resume", err=True)
-        sys.exit(130)
-    bar.close()
+    report = _by_generation(
+        lambda on_generation: se.run_search(spec, Path(out_dir), overwrite=overwrite, on_generation=on_generation),
+        generations, "search", quiet, lambda row: {"best": f"{row['best_so_far']:.4g}"}, out_dir)
     best = ", ".join(f"{k}={v:.5g}" for k, v in report.best.items())
     click.echo(f"search: {report.generations_done} generations ({report.generations_run} run now, "
                f"{report.wall_s:.1f} s); start score {report.start_score:.4g}, best {report.best_score:.4g} on the "
@@ -437,26 +464,11 @@ def search(vary_texts, objective, target, gait_source, generations, population, 
               help="Measured-speed axis of the archive: range in m/s and number of cells.")
 @click.option("--lag-cells", type=int, default=10, show_default=True,
               help="Cells of the fore lag (RF-LF) and hind lag (RH-LH) axes over one stride.")
-@click.option("--set", "assignments", multiple=True, metavar="NAME=VALUE", help="A fixed override. Repeatable.")
-@click.option("--params", "params_file", metavar="FILE.toml", help="Fixed overrides (and start point) from a file.")
-@click.option("--duration", type=float, default=8.0, show_default=True)
-@click.option("--window", type=float, default=None, help="Final seconds analysed [min(4, duration/2)].")
-@click.option("--start", type=click.Choice(["random", "trot"]), default="random", show_default=True)
-@click.option("--load-signal", type=click.Choice(["foot_normal", "knee_axial"]), default="foot_normal",
-              show_default=True)
-@click.option("--swing-rule", type=click.Choice(SWING_RULE_CHOICES), default="flexor_over_extensor", show_default=True,
-              help=SWING_RULE_HELP)
-@click.option("--model", "model_file", metavar="FILE.xml", default=None)
-@click.option("--engine", type=click.Choice(ENGINE_CHOICES), default="mjx", show_default=True, help=ENGINE_HELP)
-@click.option("--out", "out_dir", required=True, metavar="DIR", help="Output directory.")
-@click.option("--overwrite", is_flag=True, help="Replace a different atlas in --out.")
-@click.option("--quiet", is_flag=True, help="No progress bar.")
+@_run_options("atlas")
 def atlas(vary_texts, objective, target, gait_source, generations, emitters, batch, seeds, seed, sigma, speed_range,
           lag_cells, assignments, params_file, duration, window, start, load_signal, swing_rule, model_file, engine,
           out_dir, overwrite, quiet) -> None:
     """Gait atlas: a quality-diversity search (CMA-MAE, ribs) for the gaits at each speed."""
-    from tqdm import tqdm
-
     from quadgait import atlas as at
     from quadgait import search as se
     from quadgait.cache import enable_compilation_cache
@@ -468,33 +480,19 @@ def atlas(vary_texts, objective, target, gait_source, generations, emitters, bat
             raise ValueError
     except (ValueError, IndexError):
         raise QuadgaitError(f"--speed {speed_range!r}: expected LO:HI:N, e.g. 0:3:15") from None
-    model_over, body_over = _model_overrides((), params_file)
-    fixed_model, fixed_body = _split_assignments(assignments)
-    model_over.update(fixed_model)
-    body_over.update(fixed_body)
+    overrides, body_overrides = _fixed_values(assignments, params_file)
     spec = at.AtlasSpec(
         vary=tuple(se.parse_vary(t) for t in vary_texts), objective=objective, target=target, gait_source=gait_source,
         generations=generations, emitters=emitters, batch=batch, seeds=seeds, seed=seed, sigma=sigma,
-        speed_low=low, speed_high=high, speed_cells=cells, lag_cells=lag_cells,
-        overrides=tuple(sorted(model_over.items())), body_overrides=tuple(sorted(body_over.items())),
-        duration=duration, window=_default_window(duration) if window is None else window, start=start,
-        load_signal=load_signal, swing_rule=swing_rule, engine=engine, model=model_file,
+        speed_low=low, speed_high=high, speed_cells=cells, lag_cells=lag_cells, overrides=overrides,
+        body_overrides=body_overrides, duration=duration,
+        window=_default_window(duration) if window is None else window, start=start, load_signal=load_signal,
+        swing_rule=swing_rule, engine=engine, model=model_file,
     ).validate()
     enable_compilation_cache()
-    bar = tqdm(total=generations, unit="gen", disable=quiet, file=sys.stderr, desc="atlas", dynamic_ncols=True)
-
-    def on_generation(row: dict[str, Any]) -> None:
-        bar.n = row["generation"] + 1
-        bar.set_postfix(cells=row["cells"], gaits=row["gaits"])
-        bar.refresh()
-
-    try:
-        report = at.run_atlas(spec, Path(out_dir), overwrite=overwrite, on_generation=on_generation)
-    except KeyboardInterrupt:
-        bar.close()
-        click.echo(f"quadgait: interrupted; finished generations are saved in {out_dir}: rerun to resume", err=True)
-        sys.exit(130)
-    bar.close()
+    report = _by_generation(
+        lambda on_generation: at.run_atlas(spec, Path(out_dir), overwrite=overwrite, on_generation=on_generation),
+        generations, "atlas", quiet, lambda row: {"cells": row["cells"], "gaits": row["gaits"]}, out_dir)
     click.echo(f"atlas: {report.generations_done} generations ({report.generations_run} run now, "
                f"{report.wall_s:.1f} s, {report.runs_evaluated} runs in all); "
                f"{report.cells_filled} of {report.cells_total} cells filled")

@@ -106,38 +106,32 @@ def test_run_json_matches_the_library(single_table1):
     assert row["gait"] == expected["gait"]
 
 
-def test_render_command_writes_a_video(tmp_path):
+def _render(video, *args):
+    """`quadgait render VIDEO ARGS` in a subprocess (skipped where offscreen rendering is unavailable)."""
     from quadgait.render import rendering_available
 
     ok, why = rendering_available()
     if not ok:
         pytest.skip(f"offscreen rendering unavailable here: {why}")
-    video = tmp_path / "trot.gif"
-    proc = subprocess.run([sys.executable, "-m", "quadgait.cli", "render", str(video), "--duration", "0.3",
-                           "--fps", "20", "--width", "160", "--height", "120"],
+    proc = subprocess.run([sys.executable, "-m", "quadgait.cli", "render", str(video), *args],
                           capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr
     from PIL import Image
 
-    with Image.open(video) as im:
+    return proc, Image.open(video)
+
+
+def test_render_command_writes_a_video(tmp_path):
+    _, image = _render(tmp_path / "trot.gif", "--duration", "0.3", "--fps", "20", "--width", "160", "--height", "120")
+    with image as im:
         assert im.size == (160, 120) and im.n_frames == 6  # 0.3 s at 20 fps
 
 
 def test_render_shows_the_last_seconds_slowed_down(tmp_path):
     """--window 0.3 --playback 0.5 at 20 fps: 0.3 s of the run in 12 frames (one per 25 ms of the run)."""
-    from quadgait.render import rendering_available
-
-    ok, why = rendering_available()
-    if not ok:
-        pytest.skip(f"offscreen rendering unavailable here: {why}")
-    video = tmp_path / "slow.gif"
-    proc = subprocess.run([sys.executable, "-m", "quadgait.cli", "render", str(video), "--duration", "0.6",
-                           "--window", "0.3", "--playback", "0.5", "--fps", "20", "--width", "96", "--height", "64",
-                           "--engine", "mujoco"], capture_output=True, text=True, timeout=600)
-    assert proc.returncode == 0, proc.stderr
-    from PIL import Image
-
-    with Image.open(video) as im:
+    proc, image = _render(tmp_path / "slow.gif", "--duration", "0.6", "--window", "0.3", "--playback", "0.5",
+                          "--fps", "20", "--width", "96", "--height", "64", "--engine", "mujoco")
+    with image as im:
         assert im.n_frames == 12 and im.info["duration"] == 50  # ms per frame: 20 fps
     assert "the last 0.3 s of 0.6 s at 0.5x" in proc.stdout
 
