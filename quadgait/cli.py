@@ -179,17 +179,17 @@ def sweep(axis_texts, assignments, params_file, sweep_file, out_dir, overwrite, 
         from quadgait.distributed import ray_map_chunks
 
         map_chunks = ray_map_chunks(ray_address)
-    _run_sweep_cli(spec, Path(out_dir), overwrite=overwrite, plot=not no_plot, quiet=quiet, map_chunks=map_chunks)
+    table = _run_sweep_cli(spec, Path(out_dir), overwrite=overwrite, plot=not no_plot, quiet=quiet,
+                           map_chunks=map_chunks)
     if objective is not None:
-        _print_ranking(Path(out_dir), spec, objective, gait_source)
+        _print_ranking(table, spec, objective, gait_source)
 
 
-def _print_ranking(out: Path, spec, objective: str, gait_source: str, top: int = 5) -> None:
-    """The sets of a finished sweep with the lowest score of a search objective."""
+def _print_ranking(table, spec, objective: str, gait_source: str, top: int = 5) -> None:
+    """The sets of a finished sweep's table with the lowest score of a search objective."""
     from quadgait import search as se
-    from quadgait import sweep as sw
 
-    table = sw.load(out)
+    table = table.copy()
     table["score"] = se.score(table, objective, None, gait_source)
     best = table.nsmallest(top, "score", keep="first")
     axes = [a.column for a in spec.axes]
@@ -253,7 +253,8 @@ def _sweep_spec(axis_texts, assignments, params_file, sweep_file, model_file, op
     )
 
 
-def _run_sweep_cli(spec, out: Path, *, overwrite: bool, plot: bool, quiet: bool, map_chunks=None) -> None:
+def _run_sweep_cli(spec, out: Path, *, overwrite: bool, plot: bool, quiet: bool, map_chunks=None):
+    """Run a sweep with a progress bar, print its summary and plots; returns the result table."""
     from tqdm import tqdm
 
     from quadgait import sweep as sw
@@ -302,6 +303,7 @@ def _run_sweep_cli(spec, out: Path, *, overwrite: bool, plot: bool, quiet: bool,
     if plot:
         for path in _sweep_plots(spec, table, out):
             click.echo(f"plot: {path}")
+    return table
 
 
 def _sweep_plots(spec, table, out: Path) -> list[Path]:
