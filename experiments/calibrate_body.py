@@ -1,10 +1,11 @@
 """Search for a body on which Table 1, unchanged, trots at 1.1 m/s (the body is ours to design).
 
-The paper gives no masses or lengths (DESIGN.md, "The body is ours to design"). This runs
+The paper gives no masses or lengths (docs/model.md, "The body"). This runs
 ``quadgait search`` over body variants (stacked MJX models of one structure) with Table 1
 fixed: objective ``speed:1.1+gait:trot`` (|speed - 1.1| + 1 if not a trot + phase spread
 + 10 if fell), worst of --seeds random CPG starts. The bundled assets/quadruped.xml holds
-the body that DESIGN.md's CMA-ES search found (trunk 1.763 kg, hips at +/-0.1854 m and
+the body that the project's first CMA-ES search found (docs/model.md, "How the body was
+found": trunk 1.763 kg, hips at +/-0.1854 m and
 +/-0.0958 m, upper segment 0.1834 kg, moving part 0.1916 kg + 0.01 kg foot); started from
 a naive cat-sized body (--naive), this script shows the project's own search getting there.
 
@@ -25,7 +26,8 @@ BOUNDS = {
     "thigh_mass": (0.05, 0.4),
     "shank_mass": (0.05, 0.4),
 }
-# A first guess of a cat-sized body (DESIGN.md's first naive body: 3 kg trunk, 0.15 m hips).
+# A first guess of a cat-sized body (after the first naive body of docs/model.md, "How the body
+# was found": 3 kg trunk, 0.15 m hips).
 NAIVE = {"trunk_mass": 3.0, "hip_x": 0.15, "hip_y": 0.08, "thigh_mass": 0.3, "shank_mass": 0.3}
 
 

@@ -26,7 +26,7 @@ import pandas as pd
 
 from quadgait import search as se
 from quadgait import sweep as sw
-from quadgait.params import PARAMETER_INFO, TABLE1
+from quadgait.params import TABLE1
 
 BODY = {"trunk_mass": (1.0, 2.5), "hip_x": (0.12, 0.22), "thigh_length": (0.06, 0.11), "shank_mass": (0.1, 0.4)}
 SPEED = {"load_feedback_gain": (0.02, 0.3), "descending_drive": (1.4, 2.6), "rise_time": (0.03, 0.07),

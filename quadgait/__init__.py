@@ -4,35 +4,60 @@ Four half-center CPGs (Eqs. 1-7), PD-controlled legs (Eqs. 8-9), hip feedback (E
 and leg loading feedback (one controller, :mod:`quadgait.controller`), fused with MuJoCo
 MJX physics and vmapped over parameter sets, or stepped with MuJoCo C physics in threads
 (``SimConfig(engine="mujoco")``).
+
+``import quadgait`` sets the number of XLA CPU devices (:func:`quadgait.devices.configure`):
+one per usable CPU core, so that a batch is split over the cores. Before JAX is imported
+this only sets ``$JAX_NUM_CPU_DEVICES``; after JAX's backend has started it changes nothing.
+``QUADGAIT_CPU_DEVICES=1`` in the environment keeps one device, ``=N`` asks for N.
+
+The public names below (:data:`__all__`) are imported on first use (PEP 562), so that
+``import quadgait`` and ``quadgait --help`` do not import JAX or MuJoCo;
+``from quadgait import simulate`` works as usual.
 """
+
+import importlib as _importlib
 
 from quadgait import devices as _devices
 
 _devices.configure()  # one CPU device per core, before JAX starts its backend (quadgait.devices)
 
 from quadgait._version import __version__  # noqa: E402
-from quadgait.body import (  # noqa: E402
-    BODY_PARAMETERS,
-    LEGS,
-    Body,
-    BodyBatch,
-    default_body,
-    load,
-    variants,
-)
-from quadgait.controller import Command, Controller, Sensors, make_controller  # noqa: E402
-from quadgait.cpg import CPGState  # noqa: E402
-from quadgait.errors import BodyError, ConfigError, ParameterError, QuadgaitError  # noqa: E402
-from quadgait.params import (  # noqa: E402
-    PARAMETER_INFO,
-    TABLE1,
-    Params,
-    batch,
-    grid,
-    resolve_name,
-    with_overrides,
-)
-from quadgait.sim import ENGINES, Recording, Rollout, SimConfig, make_rollout, simulate  # noqa: E402
+
+# Public name -> the submodule that defines it (imported on first access).
+_EXPORTS = {
+    "BODY_PARAMETERS": "body",
+    "LEGS": "body",
+    "Body": "body",
+    "BodyBatch": "body",
+    "default_body": "body",
+    "load": "body",
+    "variants": "body",
+    "Command": "controller",
+    "Controller": "controller",
+    "Sensors": "controller",
+    "make_controller": "controller",
+    "CPGState": "cpg",
+    "BodyError": "errors",
+    "ConfigError": "errors",
+    "ParameterError": "errors",
+    "QuadgaitError": "errors",
+    "PARAMETER_INFO": "params",
+    "TABLE1": "params",
+    "Params": "params",
+    "batch": "params",
+    "grid": "params",
+    "resolve_name": "params",
+    "with_overrides": "params",
+    "ENGINES": "sim",
+    "Recording": "sim",
+    "Rollout": "sim",
+    "SimConfig": "sim",
+    "make_rollout": "sim",
+    "simulate": "sim",
+}
+# Submodules that ``import quadgait`` loaded eagerly before (``quadgait.sim`` after a bare
+# ``import quadgait``): still reachable as attributes, imported on first access.
+_SUBMODULES = ("body", "cache", "control", "controller", "cpg", "errors", "params", "sim")
 
 __all__ = [
     "__version__",
@@ -66,3 +91,19 @@ __all__ = [
     "variants",
     "with_overrides",
 ]
+
+
+def __getattr__(name: str):
+    """A public name (or a formerly eager submodule), imported on first access and cached."""
+    if name in _EXPORTS:
+        value = getattr(_importlib.import_module(f"{__name__}.{_EXPORTS[name]}"), name)
+    elif name in _SUBMODULES:
+        value = _importlib.import_module(f"{__name__}.{name}")
+    else:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

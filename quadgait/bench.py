@@ -91,7 +91,7 @@ QUICK = {
     "python_loop_steps": 150,
     "compile_batch": 4,
 }
-# The project's goals for the ratios (see shared/DESIGN.md, "Facts measured on this machine").
+# The project's goals for the ratios (see docs/performance.md, where each goal is stated and tracked).
 GOALS = {
     "best_engine_over_rollout_replay": ">= 0.9",
     "fused_over_rollout_replay": ">= 0.5 (stretch)",

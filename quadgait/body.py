@@ -44,7 +44,7 @@ __all__ = [
     "mjx",
 ]
 
-LEGS = ("LF", "LH", "RF", "RH")  # seed section 1: legs 1-4 (DESIGN.md reading 1)
+LEGS = ("LF", "LH", "RF", "RH")  # seed section 1: legs 1-4 (docs/model.md, reading 1)
 DEFAULT_MODEL = Path(__file__).resolve().parent.parent / "assets" / "quadruped.xml"
 
 

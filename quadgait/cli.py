@@ -12,20 +12,28 @@ from typing import Any
 
 import click
 
+from quadgait import _choices
 from quadgait._version import __version__
 from quadgait.errors import QuadgaitError
 
 LEG_NAMES = ("LF", "LH", "RF", "RH")
-# quadgait.sim.ENGINES' keys, spelled here so that --help answers without importing JAX (a test keeps them equal).
-ENGINE_CHOICES = ("mjx", "mujoco")
+# The options' choices come from quadgait._choices (light: --help answers without importing JAX), where
+# quadgait.sim, .cpg, .gait and .sweep take them from.
+ENGINE_CHOICES = tuple(_choices.ENGINES)  # = quadgait.sim.ENGINES' keys
 ENGINE_HELP = ("Physics engine: mjx (MuJoCo MJX, JAX float32, fused and vmapped; fastest on a GPU) or mujoco "
                "(MuJoCo C float64 in parallel threads; faster on a CPU).")
-SWING_RULE_CHOICES = ("flexor_over_extensor", "flexor_active")  # = quadgait.cpg.SWING_RULES (a test)
-SWING_RULE_HELP = ("Which CPG output picks swing: flexor_over_extensor (y_f > y_e, DESIGN.md reading 3) or "
+SWING_RULE_CHOICES = _choices.SWING_RULES  # = quadgait.cpg.SWING_RULES
+SWING_RULE_HELP = ("Which CPG output picks swing: flexor_over_extensor (y_f > y_e, docs/model.md, reading 3) or "
                    "flexor_active (y_f > 0).")
-GAIT_SOURCE_CHOICES = ("footfall", "cpg")  # = quadgait.heatmap.GAIT_SOURCES (a test keeps them equal)
+GAIT_SOURCE_CHOICES = _choices.GAIT_SOURCES  # = quadgait.gait.GAIT_SOURCES
 GAIT_SOURCE_HELP = ("Which gait colours the plot: footfall (from the foot contacts) or cpg (the CPG's own stance "
                     "phases, the neural gait).")
+LOAD_SIGNAL_CHOICES = tuple(_choices.LOAD_SIGNALS)  # = quadgait.sim.LOAD_SIGNALS' keys
+START_CHOICES = _choices.CPG_STARTS  # = quadgait.sim.CPG_STARTS
+SAMPLING_CHOICES = _choices.SAMPLINGS  # = quadgait.sweep.SAMPLINGS
+METHOD_CHOICES = _choices.SEARCH_METHODS  # = quadgait.search.METHODS
+AGGREGATE_CHOICES = _choices.SEARCH_AGGREGATES
+CAMERA_CHOICES = _choices.CAMERA_NAMES  # = quadgait.render.CAMERAS' keys
 
 
 def _fail(message: str) -> None:
@@ -73,11 +81,11 @@ def _config(duration: float, window: float | None, **settings: Any):
 @click.option("--duration", type=float, default=8.0, show_default=True, help="Simulated seconds.")
 @click.option("--window", type=float, default=None, help="Final seconds analysed [default: min(4, duration/2)].")
 @click.option("--seed", type=int, default=0, show_default=True, help="Seed of the random CPG start.")
-@click.option("--start", type=click.Choice(["random", "trot"]), default="random", show_default=True,
+@click.option("--start", type=click.Choice(START_CHOICES), default="random", show_default=True,
               help="CPG start state.")
 @click.option("--dt", type=float, default=None, help="Time step in s [default: the model's, 0.001].")
-@click.option("--load-signal", type=click.Choice(["foot_normal", "knee_axial"]), default="foot_normal",
-              show_default=True, help="Leg load fed back to the flexor (DESIGN.md reading 5).")
+@click.option("--load-signal", type=click.Choice(LOAD_SIGNAL_CHOICES), default="foot_normal",
+              show_default=True, help="Leg load fed back to the flexor (docs/model.md, reading 5).")
 @click.option("--swing-rule", type=click.Choice(SWING_RULE_CHOICES), default="flexor_over_extensor", show_default=True,
               help=SWING_RULE_HELP)
 @click.option("--model", "model_file", metavar="FILE.xml", default=None, help="MJCF model [default: bundled].")
@@ -100,7 +108,9 @@ def run(assignments, params_file, duration, window, seed, start, dt, load_signal
 
     overrides, body_values = _model_overrides(assignments, params_file)
     if speed_command is not None:
-        overrides = {**_schedule_params(speed_command, schedule_file, overrides), **overrides}
+        scheduled, schedule_body = _schedule_params(speed_command, schedule_file, overrides)
+        overrides = {**scheduled, **overrides}
+        body_values = {**schedule_body, **body_values}  # the body the schedule was found on, unless set
     params = from_mapping(overrides, TABLE1)
     base = body_mod.load(model_file) if model_file else body_mod.default_body()
     config = _config(duration, window, start=start, dt=dt, load_signal=load_signal, engine=engine,
@@ -143,12 +153,12 @@ def run(assignments, params_file, duration, window, seed, start, dt, load_signal
 @click.option("--window", type=float, help="Final seconds analysed [min(4, duration/2)].")
 @click.option("--interval", type=float, help="Recording interval in s [0.002].")
 @click.option("--samples", type=int, help="Number of sampled sets (with --sampling random or lhs).")
-@click.option("--sampling", type=click.Choice(["grid", "random", "lhs"]), help="Full grid, or random / Latin-hypercube samples [grid].")
+@click.option("--sampling", type=click.Choice(SAMPLING_CHOICES), help="Full grid, or random / Latin-hypercube samples [grid].")
 @click.option("--seed", type=int, help="Seed of the sampling and of the CPG starts [0].")
 @click.option("--replicates", type=int, help="CPG start seeds per parameter combination [1].")
 @click.option("--chunk", type=int, help="Sets per batch (one compile serves all chunks) [from the number of sets].")
-@click.option("--start", type=click.Choice(["random", "trot"]), help="CPG start state [random].")
-@click.option("--load-signal", type=click.Choice(["foot_normal", "knee_axial"]), help="Load fed back to the flexor [foot_normal].")
+@click.option("--start", type=click.Choice(START_CHOICES), help="CPG start state [random].")
+@click.option("--load-signal", type=click.Choice(LOAD_SIGNAL_CHOICES), help="Load fed back to the flexor [foot_normal].")
 @click.option("--swing-rule", type=click.Choice(SWING_RULE_CHOICES), help=SWING_RULE_HELP + " [flexor_over_extensor]")
 @click.option("--dt", type=float, help="Time step in s [the model's, 0.001].")
 @click.option("--engine", type=click.Choice(ENGINE_CHOICES), help=ENGINE_HELP + " [mjx]")
@@ -346,8 +356,8 @@ def _run_options(what: str):
                      help="Fixed overrides (and start point) from a file."),
         click.option("--duration", type=float, default=8.0, show_default=True),
         click.option("--window", type=float, default=None, help="Final seconds analysed [min(4, duration/2)]."),
-        click.option("--start", type=click.Choice(["random", "trot"]), default="random", show_default=True),
-        click.option("--load-signal", type=click.Choice(["foot_normal", "knee_axial"]), default="foot_normal",
+        click.option("--start", type=click.Choice(START_CHOICES), default="random", show_default=True),
+        click.option("--load-signal", type=click.Choice(LOAD_SIGNAL_CHOICES), default="foot_normal",
                      show_default=True),
         click.option("--swing-rule", type=click.Choice(SWING_RULE_CHOICES), default="flexor_over_extensor",
                      show_default=True, help=SWING_RULE_HELP),
@@ -409,12 +419,12 @@ def _by_generation(run, total: int, desc: str, quiet: bool, postfix, out_dir):
 @click.option("--generations", type=int, default=10, show_default=True)
 @click.option("--population", type=int, default=12, show_default=True)
 @click.option("--seeds", type=int, default=1, show_default=True, help="CPG starts per candidate.")
-@click.option("--method", type=click.Choice(["cma", "openai-es"]), default="cma", show_default=True,
+@click.option("--method", type=click.Choice(METHOD_CHOICES), default="cma", show_default=True,
               help="Optimiser: cma (CMA-ES) or openai-es (antithetic ES, optax Adam; odd --population).")
 @click.option("--learning-rate", type=float, default=0.05, show_default=True, help="openai-es: Adam's step size.")
 @click.option("--holdout", type=int, default=4, show_default=True,
               help="Held-out CPG starts the best candidate is re-scored on before best.toml is written (0: none).")
-@click.option("--aggregate", type=click.Choice(["worst", "mean"]), default="worst", show_default=True,
+@click.option("--aggregate", type=click.Choice(AGGREGATE_CHOICES), default="worst", show_default=True,
               help="Score of a candidate over its starts.")
 @click.option("--seed", type=int, default=0, show_default=True)
 @click.option("--sigma", type=float, default=0.25, show_default=True, help="Initial step, fraction of each range.")
@@ -574,12 +584,12 @@ def plot_profile(out_dir, x, output, gait_source) -> None:
 @click.option("--playback", type=float, default=1.0, show_default=True,
               help="Playback speed: 0.25 shows the run four times slower.")
 @click.option("--seed", type=int, default=0, show_default=True)
-@click.option("--start", type=click.Choice(["random", "trot"]), default="random", show_default=True)
+@click.option("--start", type=click.Choice(START_CHOICES), default="random", show_default=True)
 @click.option("--model", "model_file", metavar="FILE.xml", default=None)
 @click.option("--fps", type=float, default=30.0, show_default=True)
 @click.option("--width", type=int, default=480, show_default=True)
 @click.option("--height", type=int, default=320, show_default=True)
-@click.option("--camera", type=click.Choice(["track", "side", "back"]), default="track", show_default=True,
+@click.option("--camera", type=click.Choice(CAMERA_CHOICES), default="track", show_default=True,
               help="A camera that follows the trunk.")
 @click.option("--engine", type=click.Choice(ENGINE_CHOICES), default="mjx", show_default=True, help=ENGINE_HELP)
 def render(video, assignments, params_file, duration, window, playback, seed, start, model_file, fps, width, height,
@@ -618,14 +628,16 @@ def render(video, assignments, params_file, duration, window, playback, seed, st
                f"speed {rollout.speed()[0]:.2f} m/s)")
 
 
-def _schedule_params(speed: float, schedule_file: str | None, overrides: dict[str, float]) -> dict[str, float]:
+def _schedule_params(speed: float, schedule_file: str | None,
+                     overrides: dict[str, float]) -> tuple[dict[str, float], dict[str, float]]:
+    """The seven speed parameters at ``speed``, and the schedule's body ([body] of its file)."""
     from quadgait.schedule import default_schedule, load_schedule
 
     schedule = load_schedule(schedule_file) if schedule_file else default_schedule()
     clash = sorted(set(overrides) & set(schedule.values))
     if clash:
         raise QuadgaitError(f"{clash[0]} is set by --speed (the speed schedule); do not also --set it")
-    return {k: float(v) for k, v in schedule.params_at(speed).items()}
+    return {k: float(v) for k, v in schedule.params_at(speed).items()}, dict(schedule.body)
 
 
 def _analysis_row(row: dict[str, Any]) -> dict[str, Any]:

@@ -1,7 +1,7 @@
 """PD control of each leg and the sensory feedback to its CPG, Eqs. (8)-(10) and feed2.
 
 Pure functions over arrays of the four legs (LF, LH, RF, RH), [..., 4]; ``swing`` is the
-bool from :func:`quadgait.cpg.in_swing` (DESIGN.md reading 3). Written once for NumPy and
+bool from :func:`quadgait.cpg.in_swing` (docs/model.md, reading 3). Written once for NumPy and
 JAX, like :mod:`quadgait.cpg`: the array library follows the arguments.
 """
 
@@ -18,7 +18,7 @@ __all__ = ["hip_torque", "knee_force", "hip_feedback", "load_feedback"]
 def hip_torque(params: Params, swing: Any, angle: Any, velocity: Any, xp: Any = None) -> Any:
     """Shoulder/hip PD torque tau_i = Kp (theta_d - theta) - Kv dtheta/dt, Eq. (8).
 
-    Swing or stance target and gains by the CPG's phase (DESIGN.md reading 3); theta is
+    Swing or stance target and gains by the CPG's phase (docs/model.md, reading 3); theta is
     from the vertical, positive with the foot ahead of the hip (reading 4).
     """
     xp = xp or namespace(swing, angle, velocity, params)
@@ -31,7 +31,7 @@ def hip_torque(params: Params, swing: Any, angle: Any, velocity: Any, xp: Any = 
 def knee_force(params: Params, swing: Any, length: Any, velocity: Any, xp: Any = None) -> Any:
     """Linear elbow/knee PD force F_i = Kp (l_d - l) - Kv dl/dt, Eq. (9).
 
-    l is the prismatic joint's present length along the leg (DESIGN.md reading 6).
+    l is the prismatic joint's present length along the leg (docs/model.md, reading 6).
     """
     xp = xp or namespace(swing, length, velocity, params)
     target = xp.where(swing, params.knee_target_swing, params.knee_target_stance)
@@ -47,7 +47,7 @@ def hip_feedback(params: Params, angle: Any) -> tuple[Any, Any]:
 
 
 def load_feedback(params: Params, load: Any) -> Any:
-    """Leg loading feedback to the flexor, feed2_f = -k2 N_i (main-text Eq. 1; DESIGN.md reading 5).
+    """Leg loading feedback to the flexor, feed2_f = -k2 N_i (main-text Eq. 1; docs/model.md, reading 5).
 
     ``load`` is the leg's load signal in newtons (the foot's normal ground reaction force
     by default, 0 in the air): a loaded leg's flexor is inhibited, so it does not lift off.

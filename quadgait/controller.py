@@ -5,9 +5,9 @@ optax's ``GradientTransformation``: ``init(key) -> CPGState`` draws a start stat
 ``apply(state, sensors, dt) -> (state, Command)`` is one control update:
 
 1. hip feedback feed1 = +/- k1 (theta - theta_0) (Eq. 10) and loading feedback
-   feed2_f = -k2 N (main-text Eq. 1; DESIGN.md reading 5), from ``sensors``;
+   feed2_f = -k2 N (main-text Eq. 1; docs/model.md, reading 5), from ``sensors``;
 2. the CPG advanced over ``dt`` (Eqs. 1-7; :func:`quadgait.cpg.integrate`);
-3. swing while y_f > y_e (DESIGN.md reading 3);
+3. swing while y_f > y_e (docs/model.md, reading 3);
 4. PD torques and forces with the phase's targets and gains (Eqs. 8-9).
 
 It is the one controller of quadgait: the fused MJX rollout calls it inside ``jax.vmap``
@@ -35,11 +35,11 @@ __all__ = ["Sensors", "Command", "Controller", "make_controller", "per_set"]
 class Sensors(NamedTuple):
     """What the controller reads from the body, each [..., 4] in leg order LF, LH, RF, RH."""
 
-    hip_angle: Any  # theta_i (rad), from the vertical, + with the foot ahead (DESIGN.md reading 4)
+    hip_angle: Any  # theta_i (rad), from the vertical, + with the foot ahead (docs/model.md, reading 4)
     hip_velocity: Any  # dtheta_i/dt (rad/s)
-    knee_length: Any  # l_i (m), the linear joint's length (DESIGN.md reading 6)
+    knee_length: Any  # l_i (m), the linear joint's length (docs/model.md, reading 6)
     knee_velocity: Any  # dl_i/dt (m/s)
-    load: Any  # leg load signal N_i (N): foot normal force by default (DESIGN.md reading 5)
+    load: Any  # leg load signal N_i (N): foot normal force by default (docs/model.md, reading 5)
 
 
 class Command(NamedTuple):
@@ -84,9 +84,9 @@ def make_controller(
         xp = cpg.namespace(state, sensors, params)  # jax.numpy if any of them is JAX (or traced), else NumPy
         theta, dtheta = sensors.hip_angle, sensors.hip_velocity
         feed_e, feed1_f = control.hip_feedback(params, theta)  # Eq. (10)
-        feed_f = feed1_f + control.load_feedback(params, sensors.load)  # feed2 (DESIGN.md reading 5)
+        feed_f = feed1_f + control.load_feedback(params, sensors.load)  # feed2 (docs/model.md, reading 5)
         nxt = cpg.integrate(state, params, feed_e, feed_f, dt, method=integrator, substeps=substeps, xp=xp)  # Eqs. 1-7
-        swing = cpg.in_swing(nxt, xp, swing_rule)  # DESIGN.md reading 3 (or its alternative)
+        swing = cpg.in_swing(nxt, xp, swing_rule)  # docs/model.md, reading 3 (or its alternative)
         tau = control.hip_torque(params, swing, theta, dtheta, xp)  # Eq. (8)
         force = control.knee_force(params, swing, sensors.knee_length, sensors.knee_velocity, xp)  # Eq. (9)
         return nxt, Command(tau, force, swing)
@@ -97,7 +97,7 @@ def make_controller(
 def per_set(params: Params, dtype: Any = np.float64) -> Params:
     """A batch's fields (each [B]) as contiguous [B, 4] NumPy arrays of ``dtype``, one column per leg.
 
-    Every parameter is equal for all legs (DESIGN.md reading 7), so the columns repeat it;
+    Every parameter is equal for all legs (docs/model.md, reading 7), so the columns repeat it;
     a [B, 4] operand keeps NumPy's loops contiguous, where a broadcast [B, 1] one makes
     them run B inner loops of 4 (3-4x slower per operation at B = 1024, measured).
     """

@@ -1,6 +1,6 @@
 """The CPG network: one Matsuoka-type half-center (extensor, flexor) per leg, Eqs. (1)-(7).
 
-Legs are ordered 1 LF, 2 LH, 3 RF, 4 RH (seed section 1; DESIGN.md reading 1) in every
+Legs are ordered 1 LF, 2 LH, 3 RF, 4 RH (seed section 1; docs/model.md, reading 1) in every
 array. The functions are pure and written once for both array libraries: called with
 NumPy arrays they compute in NumPy (the MuJoCo C engine, float64, a batch [B, 4] at a
 time), called with JAX arrays or inside a trace they compute in ``jax.numpy`` (the fused
@@ -17,6 +17,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from quadgait import _choices
 from quadgait.params import Params
 
 __all__ = [
@@ -106,7 +107,7 @@ def _inputs(state: CPGState, params: Params, feed_extensor: Any, feed_flexor: An
     xp = xp or namespace(state, params, feed_extensor, feed_flexor)
     y_e, y_f = outputs(state, xp)
     a, b, g = params.contralateral_weight, params.ipsilateral_weight, params.mutual_inhibition
-    # DESIGN.md reading 2 (signs): +sum_j (p_ij y_j + q_ij y'_j), so that negative weights inhibit.
+    # docs/model.md, reading 2 (signs): +sum_j (p_ij y_j + q_ij y'_j), so that negative weights inhibit.
     sign = -1.0 if literal_sign else 1.0
     ipsi, contra = _IPSILATERAL, _CONTRALATERAL
     coupling_e = sign * (b * _neighbours(xp, y_e, ipsi) + a * _neighbours(xp, y_e, contra) + g * y_f)
@@ -127,7 +128,7 @@ def derivatives(
 ) -> CPGState:
     """Time derivatives of the network, Eqs. (1)-(7).
 
-    DESIGN.md reading 2 (signs): the coupling enters as ``+sum_j (p_ij y_j + q_ij y'_j)``,
+    docs/model.md, reading 2 (signs): the coupling enters as ``+sum_j (p_ij y_j + q_ij y'_j)``,
     so that Table 1's negative weights inhibit. ``literal_sign=True`` uses the seed's
     printed ``-sum_j (...)``, under which the network diverges (kept for the test that
     shows it).
@@ -203,12 +204,12 @@ def integrate(
     return state
 
 
-# Swing/stance rules (SimConfig.swing_rule): DESIGN.md reading 3 and its alternative.
-SWING_RULES = ("flexor_over_extensor", "flexor_active")
+# Swing/stance rules (SimConfig.swing_rule): docs/model.md, reading 3, and its alternative.
+SWING_RULES = _choices.SWING_RULES
 
 
 def in_swing(state: CPGState, xp: Any = None, rule: str = "flexor_over_extensor") -> Any:
-    """Swing/stance rule, Eqs. (3), (6): leg i swings while y_f > y_e (DESIGN.md reading 3,
+    """Swing/stance rule, Eqs. (3), (6): leg i swings while y_f > y_e (docs/model.md, reading 3,
     ``"flexor_over_extensor"``), or while y_f > 0 (the alternative reading, ``"flexor_active"``).
 
     Returns a bool [..., 4]; False means stance. Eqs. (8)-(9) pick targets and gains by it.

@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import math
 import os
+import sys
 from collections.abc import Callable
 from typing import Any
 
@@ -47,6 +48,7 @@ __all__ = ["CHUNK_CALLS", "DEVICE_BATCH_MAX", "ENV_VAR", "configure", "count", "
 DEVICE_BATCH_MAX = 32
 CHUNK_CALLS = 4  # a sweep chunk of preferred_batch() sets runs as this many calls
 ENV_VAR = "QUADGAIT_CPU_DEVICES"
+JAX_ENV_VAR = "JAX_NUM_CPU_DEVICES"  # jax_num_cpu_devices, read by JAX at import
 
 
 def usable_cores() -> int:
@@ -62,9 +64,12 @@ def configure(n: int | None = None) -> bool:
 
     True when set; False when JAX's backend already runs (nothing changes then) or the
     value is not a positive integer.
-    """
-    import jax
 
+    Before JAX is imported this only sets ``$JAX_NUM_CPU_DEVICES`` (JAX reads it when it
+    is imported), so ``import quadgait`` does not import JAX (``quadgait --help`` stays
+    fast); child processes inherit that variable. Once JAX is imported it sets
+    ``jax_num_cpu_devices`` through ``jax.config``.
+    """
     if n is None:
         text = os.environ.get(ENV_VAR, "").strip()
         try:
@@ -73,6 +78,11 @@ def configure(n: int | None = None) -> bool:
             return False
     if n < 1:
         return False
+    if "jax" not in sys.modules:  # JAX reads its flags from the environment when imported
+        os.environ[JAX_ENV_VAR] = str(int(n))
+        return True
+    import jax
+
     try:
         jax.config.update("jax_num_cpu_devices", int(n))
     except RuntimeError:  # the backend exists already: keep what it has

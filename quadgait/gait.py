@@ -3,8 +3,8 @@
 Legs are always ordered 0 LF, 1 LH, 2 RF, 3 RH (left fore, left hind, right fore,
 right hind) in every array.
 
-Method (see DESIGN.md, "Gaits: how they are named")
----------------------------------------------------
+Method (see docs/model.md, "Gait names", and docs/gait_analysis.md)
+-------------------------------------------------------------------
 1. Debounce. Runs of contact or of no contact shorter than ``DEBOUNCE_S`` are chatter:
    the contact state only switches at the start of a run at least that long, so short
    runs take the state of the run before them (persistence filter, :func:`debounce`).
@@ -134,6 +134,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from quadgait import _choices
+
 LEGS = ("LF", "LH", "RF", "RH")
 GAIT_NAMES = (
     "walk_lateral", "walk_diagonal", "trot", "pace", "bound", "half_bound", "pronk",
@@ -144,8 +146,8 @@ TILT_NAMES = ("level", "up", "down")
 
 # --- thresholds -----------------------------------------------------------------
 # Contact/gap runs shorter than this are chatter: MuJoCo touchdown bounces last a few
-# ms, while the shortest stances seen in this model are ~36 ms (DESIGN.md). Applied to the
-# CPG's phases too, whose flicker (313 runs of 2-10 ms) it separates from their real phases
+# ms, while the shortest stances seen in this model are ~36 ms (docs/model.md, "How the body
+# was found"). Applied to the CPG's phases too, whose flicker (313 runs of 2-10 ms) it separates from their real phases
 # (41 runs of 12-60 ms, 127,291 longer); +/-50 % changes no name (docs/gait_analysis.md).
 DEBOUNCE_S = 0.012
 # Contacts shorter than this (after debouncing) are toe scuffs in mid-swing, not
@@ -154,7 +156,8 @@ DEBOUNCE_S = 0.012
 # irregular (extra footfalls); dropping contacts < 30 ms left 22. With the CPG's phases,
 # stutters are joined first; +/-50 % then changes at most 1 name (docs/gait_analysis.md).
 MIN_STANCE_S = 0.030
-# Two legs land "together" when their phases differ by less than this (DESIGN.md).
+# Two legs land "together" when their phases differ by less than this (docs/model.md, "Gait names";
+# its data: docs/gait_analysis.md).
 TOGETHER = 0.10
 # A pair is "half a stride apart" (symmetric) when its lag is 0.5 +/- this; leaves room
 # for the jitter of emergent gaits while staying clear of gallop lags (<~0.3).
@@ -186,7 +189,7 @@ QUALITY_RATE = 0.10
 TILT_THRESHOLD_RAD = 0.005
 # Gravity for the Froude number (m/s^2).
 GRAVITY = 9.81
-# Default leg length for the Froude number (m): the stance leg of DESIGN.md's body.
+# Default leg length for the Froude number (m): the stance leg of the bundled body (docs/model.md, "The body").
 LEG_LENGTH = 0.22
 # Sets are analysed in blocks of about this many contact samples (B*T*4) to bound memory.
 BLOCK_SAMPLES = 1 << 23
@@ -216,7 +219,7 @@ class Thresholds:
 THRESHOLDS = Thresholds()
 
 # Which gait a table's reader (a plot, an objective) takes: the footfalls' or the CPG's.
-GAIT_SOURCES = ("footfall", "cpg")
+GAIT_SOURCES = _choices.GAIT_SOURCES
 
 
 def source_columns(source: str) -> dict[str, str]:

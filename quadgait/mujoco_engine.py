@@ -308,7 +308,7 @@ def _run_part(body: Body, config: Any, params: Params, c: cpg.CPGState, models: 
             if n > pre and (n - pre) % every == 0:
                 k = (n - pre) // every - 1
                 rec["contact"][k] = feet > CONTACT_FORCE_MIN
-                rec["swing"][k] = cpg.in_swing(c, np)
+                rec["swing"][k] = cpg.in_swing(c, np, config.swing_rule)
                 rec["load"][k] = load
                 rec["trunk_pos"][k] = qpos[:, 0:3]
                 rec["trunk_quat"][k] = quat

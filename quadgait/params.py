@@ -11,7 +11,7 @@ Eq. (8), ``Kv_knee_sw`` is K^F_v.sw of Eq. (9) (``Kd_...`` is accepted for ``Kv_
 ``theta_d_sw`` / ``theta_d_st`` are the hip targets and ``l_d_sw`` / ``l_d_st`` the
 linear-joint targets.
 
-Units are SI (DESIGN.md reading 6): 57 mm -> 0.057 m, 1.86 kN/m -> 1860 N/m.
+Units are SI (docs/model.md, reading 6): 57 mm -> 0.057 m, 1.86 kN/m -> 1860 N/m.
 
 Any field may carry a leading batch axis. :func:`batch`, :func:`grid` and
 :func:`with_overrides` build batches; :meth:`Params.validate` refuses bad values with a
@@ -107,7 +107,7 @@ class Params:
     mutual_inhibition: Any  # gamma, Eq. (7)
     hip_origin: Any  # theta_0, rad, Eq. (10)
     hip_feedback_gain: Any  # k1, Eq. (10)
-    load_feedback_gain: Any  # k2, 1/N, main-text Eq. (1) (DESIGN.md reading 5)
+    load_feedback_gain: Any  # k2, 1/N, main-text Eq. (1) (docs/model.md, reading 5)
     hip_target_swing: Any  # theta_d.sw, rad, Eq. (8)
     hip_target_stance: Any  # theta_d.st, rad, Eq. (8)
     hip_kp_swing: Any  # K^tau_p.sw, N m/rad, Eq. (8)

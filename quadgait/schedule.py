@@ -2,7 +2,7 @@
 
 Seed section 4: to go faster, (a) increase s, (b) decrease T_r, (c) decrease theta_d.st
 and increase K^tau_p.st, (d) increase K^F_p.st, (e) decrease l_d.sw and increase
-K^F_p.sw; every other parameter stays at Table 1 (DESIGN.md reading 7). The schedule is
+K^F_p.sw; every other parameter stays at Table 1 (docs/model.md, reading 7). The schedule is
 a table of knots (a command speed and the seven values), piecewise linear between knots
 and held constant beyond the ends; each parameter must be monotone over the knots in
 its direction, and Table 1 must be the knot at 1.1 m/s. It is data
@@ -55,6 +55,11 @@ class SpeedSchedule:
     values: Mapping[str, tuple[float, ...]]
     measured: tuple[float, ...] | None = None  # speeds measured at the knots when found, m/s
     source: str = "<memory>"
+    # Body parameter values the schedule was found on ([body] table); empty: the bundled body.
+    body: Mapping[str, float] = dataclasses.field(default_factory=dict)
+    # Per knot, the speed parameters allowed to leave their seed direction between the previous
+    # knot and this one (``departs`` in the file, with a ``why``); None: no knot departs.
+    departs: tuple[tuple[str, ...], ...] | None = None
 
     def validate(self) -> SpeedSchedule:
         k = len(self.speeds)
@@ -68,11 +73,29 @@ class SpeedSchedule:
             extra = set(self.values) - set(SPEED_PARAMETERS)
             what = f"missing {sorted(missing)[0]}" if missing else f"not a speed parameter: {sorted(extra)[0]}"
             raise ParameterError(f"speed schedule {self.source}: {what}")
+        departs = self.departs if self.departs is not None else ((),) * k
+        if len(departs) != k:
+            raise ParameterError(f"speed schedule {self.source}: departs needs one entry per knot")
+        for names in departs:
+            unknown = sorted(set(names) - set(SPEED_PARAMETERS))
+            if unknown:
+                raise ParameterError(f"speed schedule {self.source}: departs names {unknown[0]!r}, not a speed parameter")
+        if departs[0]:
+            raise ParameterError(f"speed schedule {self.source}: the first knot has no previous knot to depart from")
+        from quadgait.body import BODY_PARAMETERS
+
+        for name in self.body:
+            if name not in BODY_PARAMETERS:
+                raise ParameterError(f"speed schedule {self.source}: [body] names {name!r}, not a body parameter")
+            if not (np.isfinite(self.body[name]) and self.body[name] > 0):
+                raise ParameterError(f"speed schedule {self.source}: body parameter {name} must be > 0")
         for name, sign in DIRECTIONS.items():
             v = np.asarray(self.values[name], float)
             if v.shape != (k,) or not np.all(np.isfinite(v)):
                 raise ParameterError(f"speed schedule {self.source}: {name} needs {k} finite values")
-            if not np.all(sign * np.diff(v) >= 0):
+            step = sign * np.diff(v)
+            allowed = np.array([name in departs[i + 1] for i in range(k - 1)], bool)
+            if not np.all((step >= 0) | allowed):
                 word = "increase" if sign > 0 else "decrease"
                 raise ParameterError(f"speed schedule {self.source}: {name} must {word} with speed (seed (a)-(e))")
         at = np.flatnonzero(np.isclose(sp, TABLE1_SPEED))
@@ -106,8 +129,13 @@ class SpeedSchedule:
             if self.measured is not None:
                 knot["measured_speed"] = float(self.measured[i])
             knot.update({n: float(self.values[n][i]) for n in SPEED_PARAMETERS})
+            if self.departs is not None and self.departs[i]:
+                knot["departs"] = list(self.departs[i])
             knots.append(knot)
-        return {"knot": knots}
+        out: dict[str, Any] = {"knot": knots}
+        if self.body:
+            out["body"] = {n: float(v) for n, v in sorted(self.body.items())}
+        return out
 
 
 def load_schedule(path: str | Path = DEFAULT_SCHEDULE) -> SpeedSchedule:
@@ -119,10 +147,18 @@ def load_schedule(path: str | Path = DEFAULT_SCHEDULE) -> SpeedSchedule:
     knots = data.get("knot", [])
     if not isinstance(knots, list) or not knots:
         raise ParameterError(f"speed schedule {str(p)!r} has no [[knot]] tables")
-    speeds, measured = [], []
+    speeds, measured, departs = [], [], []
     values: dict[str, list[float]] = {}
+    body = data.get("body", {})
+    if not isinstance(body, dict):
+        raise ParameterError(f"speed schedule {str(p)!r}: [body] must be a table")
     for knot in knots:
         knot = dict(knot)
+        names = knot.pop("departs", [])
+        if not isinstance(names, list) or not all(isinstance(n, str) for n in names):
+            raise ParameterError(f"speed schedule {str(p)!r}: departs must be a list of parameter names")
+        departs.append(tuple(sorted(resolve_name(n) for n in names)))
+        knot.pop("why", None)
         try:
             speeds.append(float(knot.pop("speed")))
         except KeyError:
@@ -138,6 +174,8 @@ def load_schedule(path: str | Path = DEFAULT_SCHEDULE) -> SpeedSchedule:
         values={k: tuple(v) for k, v in values.items()},
         measured=tuple(measured) if len(measured) == len(speeds) else None,
         source=str(p),
+        body={str(n): float(v) for n, v in body.items()},
+        departs=tuple(departs) if any(departs) else None,
     ).validate()
 
 

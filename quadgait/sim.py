@@ -8,7 +8,7 @@ sets in parallel threads with the controller in NumPy between steps
 
 One control update per physics step (Euler, dt = 1 ms by default): read the hip angles,
 linear-joint lengths and leg loads from the MJX state, advance the CPG (Eqs. 1-7) with
-the feedback (Eq. 10 and feed2), pick swing/stance (DESIGN.md reading 3), compute the
+the feedback (Eq. 10 and feed2), pick swing/stance (docs/model.md, reading 3), compute the
 PD torques and forces (Eqs. 8-9), and step the physics. ``jax.lax.scan`` runs it over
 time and ``jax.vmap`` over parameter sets (and body variants); the batch is one jitted
 call on one device, or split over the CPU cores' devices with ``pmap``
@@ -41,6 +41,7 @@ import mujoco
 import numpy as np
 
 from quadgait import cache, cpg, devices
+from quadgait._choices import CPG_STARTS, ENGINES, LOAD_SIGNALS
 from quadgait.body import Body, BodyBatch, default_body, mjx
 from quadgait.controller import Sensors, make_controller
 from quadgait.errors import ConfigError, ParameterError
@@ -72,15 +73,6 @@ DIVERGED_SPEED = 1.0e3
 RECORD_BYTES_PER_SAMPLE = 4 + 4 + 4 * (4 + 3 + 4 + 4)
 STATE_BYTES_ESTIMATE = 20_000  # one env's mjx.Data plus CPG state, float32 (measured ~17 kB)
 
-LOAD_SIGNALS = {
-    "foot_normal": "normal ground reaction force on each foot (N), 0 in the air (DESIGN.md reading 5)",
-    "knee_axial": "compressive axial force of each linear joint's actuator, max(F_i, 0) (N)",
-}
-CPG_STARTS = ("random", "trot")
-ENGINES = {
-    "mjx": "MuJoCo MJX (JAX, float32): CPG, PD and physics fused in one jitted, vmapped function",
-    "mujoco": "MuJoCo C (float64): all sets stepped in parallel threads, the controller in NumPy between steps",
-}
 # The mjx.Data fields one step integrates from (all others are recomputed from these).
 _INTEGRATED = ("qpos", "qvel", "act", "qacc_warmstart", "time", "ctrl")
 
@@ -102,7 +94,7 @@ class SimConfig:
     record_interval: float = 0.002  # seconds between recorded samples
     dt: float | None = None
     start: str = "random"  # CPG start state: "random" (from the set's seed) or "trot"
-    load_signal: str = "foot_normal"  # DESIGN.md reading 5; see LOAD_SIGNALS
+    load_signal: str = "foot_normal"  # docs/model.md, reading 5; see LOAD_SIGNALS
     solver_iterations: int | None = None
     ls_iterations: int | None = None
     solver_tolerance: float | None = None
@@ -115,7 +107,7 @@ class SimConfig:
     # 0.89 % (4 Euler substeps 0.78 %), at the cost of explicit Euler (experiments/engine_check.py).
     cpg_integrator: str = "exponential"
     cpg_substeps: int = 1  # CPG steps per physics step (feedback held over the physics step)
-    # Which CPG output picks swing (cpg.SWING_RULES): y_f > y_e (DESIGN.md reading 3) or y_f > 0.
+    # Which CPG output picks swing (cpg.SWING_RULES): y_f > y_e (docs/model.md, reading 3) or y_f > 0.
     swing_rule: str = "flexor_over_extensor"
     warmstart: bool = True  # mujoco engine: carry each set's solver warmstart from step to step
 
@@ -190,7 +182,7 @@ class Recording(NamedTuple):
     """What one env records per sample (leading axes [..., S] for a rollout)."""
 
     contact: jax.Array  # bool [4]: foot load above CONTACT_FORCE_MIN
-    swing: jax.Array  # bool [4]: CPG in swing (y_f > y_e)
+    swing: jax.Array  # bool [4]: CPG in swing by SimConfig.swing_rule (y_f > y_e by default)
     load: jax.Array  # [4] load signal (N)
     trunk_pos: jax.Array  # [3] world position of the trunk centre (m)
     trunk_quat: jax.Array  # [4] trunk orientation, MuJoCo quaternion (w, x, y, z)
@@ -441,7 +433,7 @@ def _make_step(body: Body, config: SimConfig, model: Any, params: Params):
         d = state.data
         return Recording(
             contact=state.feet > CONTACT_FORCE_MIN,
-            swing=cpg.in_swing(state.cpg),
+            swing=cpg.in_swing(state.cpg, rule=config.swing_rule),
             load=state.load,
             trunk_pos=d.qpos[0:3],
             trunk_quat=d.qpos[3:7],

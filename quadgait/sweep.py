@@ -34,7 +34,7 @@ from typing import Any
 
 import numpy as np
 
-from quadgait import devices
+from quadgait import _choices, devices
 from quadgait._version import __version__
 from quadgait.body import BODY_PARAMETERS, Body, default_body, variants
 from quadgait.body import load as load_body
@@ -66,7 +66,7 @@ __all__ = [
 MANIFEST = "_manifest.json"
 DEMO_SWEEP = Path(__file__).resolve().parent.parent / "assets" / "demo_sweep.toml"
 PLOTS = "_plots"
-SAMPLINGS = ("grid", "random", "lhs")
+SAMPLINGS = _choices.SAMPLINGS
 _CHUNK_RE = re.compile(r"^chunk-(\d{5,})\.parquet$")
 MAX_CHUNK = 4096
 
@@ -310,7 +310,24 @@ def validate_spec(spec: SweepSpec) -> SweepSpec:
         raise SweepError(f"--chunk must be in [1, {MAX_CHUNK}], got {spec.chunk}")
     if n_sets(spec) < 1:
         raise SweepError("the sweep has no parameter sets")
-    return spec.resolved()
+    return with_schedule_body(spec).resolved()
+
+
+def with_schedule_body(spec: SweepSpec) -> SweepSpec:
+    """The spec with the speed schedule's body ([body] of its file) among the fixed body values.
+
+    A schedule is found on one body; a speed axis runs it on that body. Values the sweep
+    sets itself (a fixed ``--set`` or an axis) win; the merged values are in the manifest.
+    """
+    if not spec.uses_schedule():
+        return spec
+    schedule_body = dict(spec.speed_schedule().body)
+    if not schedule_body:
+        return spec
+    own = dict(spec.body_overrides)
+    axes = {a.column for a in spec.axes}
+    merged = {**{k: v for k, v in schedule_body.items() if k not in axes}, **own}
+    return dataclasses.replace(spec, body_overrides=tuple(sorted(merged.items())))
 
 
 # --- design ----------------------------------------------------------------------------

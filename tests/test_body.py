@@ -36,7 +36,7 @@ def test_positive_hip_angle_moves_the_foot_forward():
     d.qpos[b.hip_qpos[0]] = 0.3
     mujoco.mj_kinematics(b.mj_model, d)
     foot, hip = d.geom_xpos[b.foot_geoms[0]], d.xanchor[b.mj_model.dof_jntid[b.hip_dof[0]]]
-    assert foot[0] > hip[0] + 0.05  # DESIGN.md reading 4
+    assert foot[0] > hip[0] + 0.05  # docs/model.md, reading 4
 
 
 @pytest.fixture(scope="module")

@@ -27,7 +27,7 @@ def _phases(times: list[np.ndarray]) -> tuple[float, np.ndarray]:
 
 @pytest.mark.parametrize("seed", [0, 7])
 def test_isolated_network_settles_into_a_trot(seed):
-    """DESIGN.md reading 2: LF with RH, LH with RF, LF against RF; period about 1.69 s."""
+    """docs/model.md, reading 2: LF with RH, LH with RF, LF against RF; period about 1.69 s."""
     state = cpg.initial_state(jax.random.key(seed))
     _, y_e = simulate_network(TABLE1, state, duration=16.0, dt=DT)
     period, phases = _phases(_onsets(np.asarray(y_e), after=10.0))

@@ -336,7 +336,7 @@ def test_the_neural_gait_is_reported_beside_the_footfall_gait(batch4):
 
 
 def test_the_alternative_swing_rule():
-    """swing_rule="flexor_active" swings while y_f > 0 (DESIGN.md reading 3's alternative), on both
+    """swing_rule="flexor_active" swings while y_f > 0 (docs/model.md, reading 3's alternative), on both
     engines through the same controller; it is in the provenance and a sweep's digest."""
     from quadgait import cli, sweep as sw
     from quadgait.summary import provenance

@@ -32,3 +32,22 @@ def test_a_gallery_file_loads_and_runs_3_s_without_falling(path):
                  config=SimConfig(duration=3.0, record_window=1.0, engine="mujoco"))
     assert not r.fell[0] and not r.diverged[0]
     assert np.isfinite(r.speed()[0]) and r.speed()[0] > 0.2
+
+
+def test_the_gallop_schedule_is_on_the_gallery_body_and_its_knots_run():
+    """assets/speed_schedule_gallop.toml: Table 1 at 1.1 m/s, the gallery's body, every knot runs 3 s."""
+    from quadgait.schedule import TABLE1_SPEED, load_schedule
+
+    root = Path(__file__).resolve().parent.parent
+    schedule = load_schedule(root / "assets" / "speed_schedule_gallop.toml")
+    _, trot_body = read_params(root / "assets" / "gaits" / "trot.toml")
+    assert dict(schedule.body) == trot_body
+    assert schedule.departs is None and TABLE1_SPEED in schedule.speeds
+    k = len(schedule.speeds)
+    values = schedule.params_at(np.asarray(schedule.speeds))
+    params = P.with_overrides(P.broadcast(P.TABLE1, k), {**values, "load_feedback_gain": np.full(k, 0.08)})
+    body = B.variants([dict(schedule.body)] * k, B.default_body())
+    r = simulate(params, seeds=np.arange(k), body=body,
+                 config=SimConfig(duration=3.0, record_window=1.0, engine="mujoco"))
+    assert not r.fell.any() and not r.diverged.any()
+    assert np.all(np.diff(r.speed()) > 0)  # faster knots run faster

@@ -80,3 +80,40 @@ def test_speed_is_a_sweep_axis():
     with pytest.raises(ParameterError, match="outside the schedule's range"):
         sw.check_design(sw.SweepSpec(axes=(sw.parse_axis("speed=0.1,9.0"),)), sw.design(
             sw.SweepSpec(axes=(sw.parse_axis("speed=0.1,9.0"),))), sw.default_body())
+
+
+def test_a_knot_may_depart_from_named_directions_only(tmp_path):
+    f = tmp_path / "s.toml"
+    doc = _knots(k2={"descending_drive": 1.0, "departs": ["s"], "why": "the gallop's drive is lower"})
+    f.write_text(tomli_w.dumps(doc))
+    s = load_schedule(f)
+    assert s.departs == ((), (), ("descending_drive",))
+    assert s.to_toml()["knot"][2]["departs"] == ["descending_drive"]
+    doc["knot"][2]["rise_time"] = 1.0  # a direction the knot does not name
+    f.write_text(tomli_w.dumps(doc))
+    with pytest.raises(ParameterError, match="rise_time must decrease with speed"):
+        load_schedule(f)
+    doc = _knots(k0={"departs": ["s"]})
+    f.write_text(tomli_w.dumps(doc))
+    with pytest.raises(ParameterError, match="first knot has no previous knot"):
+        load_schedule(f)
+    f.write_text(tomli_w.dumps(_knots(k2={"departs": ["k2"]})))
+    with pytest.raises(ParameterError, match="not a speed parameter"):
+        load_schedule(f)
+
+
+def test_a_schedule_body_is_the_speed_axis_body(tmp_path):
+    f = tmp_path / "s.toml"
+    doc = {**_knots(), "body": {"trunk_mass": 1.2, "hip_x": 0.2}}
+    f.write_text(tomli_w.dumps(doc))
+    assert load_schedule(f).body == {"trunk_mass": 1.2, "hip_x": 0.2}
+    axes = (sw.parse_axis("speed=0.5:2:3"),)
+    spec = sw.validate_spec(sw.SweepSpec(axes=axes, schedule=str(f), body_overrides=(("hip_x", 0.19),)))
+    assert dict(spec.body_overrides) == {"trunk_mass": 1.2, "hip_x": 0.19}  # the sweep's own value wins
+    spec = sw.validate_spec(sw.SweepSpec(axes=(*axes, sw.parse_axis("trunk_mass=1:2:2")), schedule=str(f)))
+    assert dict(spec.body_overrides) == {"hip_x": 0.2}  # an axis wins too
+    assert sw.validate_spec(sw.SweepSpec(axes=(sw.parse_axis("k2=0:1:2"),), schedule=str(f))).body_overrides == ()
+    doc["body"] = {"wing_span": 1.0}
+    f.write_text(tomli_w.dumps(doc))
+    with pytest.raises(ParameterError, match="'wing_span', not a body parameter"):
+        load_schedule(f)

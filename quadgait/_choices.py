@@ -1,0 +1,51 @@
+"""Named choices of the simulation, the analysis and the sweeps: one source, light to import.
+
+This module imports nothing (no JAX, no MuJoCo, no NumPy), so that the command line
+(:mod:`quadgait.cli`) builds its options' choices from it and ``quadgait --help`` answers
+without starting JAX. The library modules take their constants from here:
+:mod:`quadgait.sim` (``LOAD_SIGNALS``, ``CPG_STARTS``, ``ENGINES``), :mod:`quadgait.cpg`
+(``SWING_RULES``), :mod:`quadgait.gait` (``GAIT_SOURCES``) and :mod:`quadgait.sweep`
+(``SAMPLINGS``).
+
+``SEARCH_METHODS``, ``SEARCH_AGGREGATES`` and ``CAMERA_NAMES`` are the command line's
+spellings of :data:`quadgait.search.METHODS`, the aggregates :class:`quadgait.search.SearchSpec`
+accepts and the keys of :data:`quadgait.render.CAMERAS`; those modules keep their own
+(tests/test_cli_light.py keeps them equal).
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "CAMERA_NAMES",
+    "CPG_STARTS",
+    "ENGINES",
+    "GAIT_SOURCES",
+    "LOAD_SIGNALS",
+    "SAMPLINGS",
+    "SEARCH_AGGREGATES",
+    "SEARCH_METHODS",
+    "SWING_RULES",
+]
+
+# The leg load fed back to the flexor (SimConfig.load_signal).
+LOAD_SIGNALS = {
+    "foot_normal": "normal ground reaction force on each foot (N), 0 in the air (docs/model.md, reading 5)",
+    "knee_axial": "compressive axial force of each linear joint's actuator, max(F_i, 0) (N)",
+}
+# CPG start states (SimConfig.start).
+CPG_STARTS = ("random", "trot")
+# Physics engines (SimConfig.engine).
+ENGINES = {
+    "mjx": "MuJoCo MJX (JAX, float32): CPG, PD and physics fused in one jitted, vmapped function",
+    "mujoco": "MuJoCo C (float64): all sets stepped in parallel threads, the controller in NumPy between steps",
+}
+# Swing/stance rules (SimConfig.swing_rule): docs/model.md, reading 3, and its alternative.
+SWING_RULES = ("flexor_over_extensor", "flexor_active")
+# Which gait a table's reader (a plot, an objective) takes: the footfalls' or the CPG's.
+GAIT_SOURCES = ("footfall", "cpg")
+# How a sweep picks its sets (SweepSpec.sampling).
+SAMPLINGS = ("grid", "random", "lhs")
+# Command-line spellings of constants kept in heavy modules (equal by a test, see above).
+SEARCH_METHODS = ("cma", "openai-es")  # = quadgait.search.METHODS
+SEARCH_AGGREGATES = ("worst", "mean")  # SearchSpec.aggregate
+CAMERA_NAMES = ("track", "side", "back")  # = tuple(quadgait.render.CAMERAS)
