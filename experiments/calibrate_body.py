@@ -3,7 +3,7 @@
 The paper gives no masses or lengths (docs/model.md, "The body"). This runs
 ``quadgait search`` over body variants (stacked MJX models of one structure) with Table 1
 fixed: objective ``speed:1.1+gait:trot`` (|speed - 1.1| + 1 if not a trot + phase spread
-+ 10 if fell), worst of --seeds random CPG starts. The bundled assets/quadruped.xml holds
++ 10 if fell), worst of --seeds random CPG starts. The bundled quadgait/assets/quadruped.xml holds
 the body that the project's first CMA-ES search found (docs/model.md, "How the body was
 found": trunk 1.763 kg, hips at +/-0.1854 m and
 +/-0.0958 m, upper segment 0.1834 kg, moving part 0.1916 kg + 0.01 kg foot); started from

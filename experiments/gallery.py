@@ -7,7 +7,7 @@ For one parameter set (a [params] + [body] TOML file, or a campaign's best.json)
 - the same with k2 = 0 (the family must not appear: the loading feedback makes it);
 - Table 1 on the same body (it must trot at 1.1 +/- 0.1 m/s).
 
-With ``--write NAME`` it writes ``assets/gaits/NAME.toml`` (the set, the body, and in [meta]
+With ``--write NAME`` it writes ``quadgait/assets/gaits/NAME.toml`` (the set, the body, and in [meta]
 a seed that shows NAME, the counts and the speeds) and ``docs/gallery/NAME.png`` (the
 gait diagram of that seed over its CPG's stance phases).
 
@@ -26,6 +26,7 @@ from quadgait import body as B
 from quadgait import params as P
 from quadgait.atlas import family
 from quadgait.paramfile import read_params, write_params
+from quadgait.resources import asset
 from quadgait.sim import SimConfig, simulate
 from quadgait.summary import analyze_rollout
 
@@ -98,7 +99,7 @@ def main() -> None:
                 "k2_0_gaits": ", ".join(a0.gait.tolist()),
                 "table1_on_this_body": ", ".join(f"{g} {s:.2f} m/s" for g, s in zip(t1.gait, t1.speed)),
                 "source": str(args.source)}
-        path = write_params(ROOT / "assets" / "gaits" / f"{name}.toml", model, body_values, meta)
+        path = write_params(asset("gaits") / f"{name}.toml", model, body_values, meta)
         from quadgait import plot
 
         rollout, one = runs(model, body_values, [seeds[i]])

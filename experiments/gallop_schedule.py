@@ -1,4 +1,4 @@
-"""The speed schedule of the gallop body: write assets/speed_schedule_gallop.toml (issue 12, item 5).
+"""The speed schedule of the gallop body: write quadgait/assets/speed_schedule_gallop.toml (issue 12, item 5).
 
 The gallery's gaits (docs/gallery.md) come from one body, the gallop body. This script
 builds that body's speed schedule at one loading-feedback gain, Table 1's k2 = 0.08, from
@@ -18,7 +18,7 @@ speed (mean over 4 starts, MuJoCo C, 12 s, last 8 s analysed, k2 = 0.08), rounde
 except Table 1's 1.1 m/s.
 
 Usage: python experiments/gallop_schedule.py runs/sched_mid/best.toml runs/sched_gallop/best.toml
-       [--out assets/speed_schedule_gallop.toml]
+       [--out quadgait/assets/speed_schedule_gallop.toml]
 """
 
 from __future__ import annotations
@@ -32,11 +32,16 @@ import tomli_w
 from quadgait import body as B
 from quadgait import params as P
 from quadgait.paramfile import read_params
-from quadgait.schedule import SPEED_PARAMETERS, TABLE1_SPEED, SpeedSchedule, default_schedule
+from quadgait.resources import asset
+from quadgait.schedule import (
+    SPEED_PARAMETERS,
+    TABLE1_SPEED,
+    SpeedSchedule,
+    default_schedule,
+)
 from quadgait.sim import SimConfig, simulate
 from quadgait.summary import analyze_rollout
 
-ROOT = Path(__file__).resolve().parent.parent
 K2 = 0.08  # Table 1's loading-feedback gain, for the whole schedule
 STARTS = 4
 CONFIG = SimConfig(duration=12.0, record_window=8.0, engine="mujoco")
@@ -58,7 +63,7 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("middle", help="best.toml of the middle knot's search")
     ap.add_argument("fast", help="best.toml of the fast knot's search")
-    ap.add_argument("--out", default=str(ROOT / "assets" / "speed_schedule_gallop.toml"))
+    ap.add_argument("--out", default=str(asset("speed_schedule_gallop.toml")))
     args = ap.parse_args()
     table1 = {n: float(getattr(P.TABLE1, n)) for n in SPEED_PARAMETERS}
     slow = {n: float(v) for n, v in default_schedule().params_at(0.3).items()}
@@ -87,7 +92,7 @@ def main() -> None:
         "# (Table 1's), with every parameter moving only in its seed direction between knots (none departs).\n"
         "# [body]: the body it was found on; a speed axis or `run --speed` with this schedule uses it.\n"
         f"# measured_speed: mean forward speed over {STARTS} random starts, MuJoCo C, 12 s (last 8 s), k2 = 0.08.\n"
-        "# Use: quadgait sweep --schedule assets/speed_schedule_gallop.toml --axis speed=0.33:1.58:12 --set k2=0.08\n"
+        "# Use: quadgait sweep --schedule speed_schedule_gallop.toml --axis speed=0.33:1.58:12 --set k2=0.08\n"
         "#      --engine mujoco --duration 12 --window 8 --out runs/gallop_schedule\n"
     )
     Path(args.out).write_text(header + tomli_w.dumps(schedule.to_toml()))

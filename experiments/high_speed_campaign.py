@@ -9,8 +9,10 @@ together, on the MuJoCo C engine. Each candidate runs, in one batch with the oth
 Score (lower is better): the worst over the starts of ``pattern:<target>`` (the phases'
 distance to the target family's region, duty outside its range, phase spread, 10 if it fell;
 quadgait.search), + 1 + |speed - 1.1| beyond 0.1 m/s if Table 1 does not trot there, + how much
-slower than that trot the candidate runs (plus 0.05 m/s). Every run is kept in
-``<out>/runs.parquet``; the best candidate so far in ``<out>/best.json``.
+slower than that trot the candidate runs (plus 0.05 m/s), or with ``--faster-than V`` how much
+slower than V m/s. ``--body NAME=LO:HI`` varies another body parameter too (e.g. the foot
+contact's softness, contact_timeconst). Every run is kept in ``<out>/runs.parquet``; the best
+candidate so far in ``<out>/best.json``.
 
 Usage: python experiments/high_speed_campaign.py --target gallop_transverse --generations 60 --out runs/gallop
 """
@@ -45,7 +47,8 @@ def _values(unit: np.ndarray) -> pd.DataFrame:
     return pd.DataFrame({c: lo + unit[:, j] * (hi - lo) for j, (c, (lo, hi)) in enumerate(VARY.items())})
 
 
-def evaluate(unit: np.ndarray, generation: int, starts: int, seed: int, target: str):
+def evaluate(unit: np.ndarray, generation: int, starts: int, seed: int, target: str,
+             faster_than: float | None = None):
     """Scores [n] and the runs of one generation (candidate rows, then Table 1 rows)."""
     vals = _values(unit)
     n = len(vals)
@@ -73,7 +76,8 @@ def evaluate(unit: np.ndarray, generation: int, starts: int, seed: int, target: 
         ok = trot["gait"] == "trot" and not trot["fell"] and abs(trot_speed - TROT_SPEED) <= TROT_TOL
         trot_pen = 0.0 if ok else 1.0 + max(0.0, abs(trot_speed - TROT_SPEED) - TROT_TOL)
         fast = np.nan_to_num(mine["speed_mps"].to_numpy(float), nan=0.0).min()
-        scores[c] = mine["pattern_score"].max() + trot_pen + max(0.0, min(trot_speed, TROT_SPEED) + 0.05 - fast)
+        floor = min(trot_speed, TROT_SPEED) + 0.05 if faster_than is None else faster_than
+        scores[c] = mine["pattern_score"].max() + trot_pen + max(0.0, floor - fast)
     return scores, runs
 
 
@@ -90,7 +94,21 @@ def main() -> None:
     ap.add_argument("--out", default="runs/campaign")
     ap.add_argument("--bounds", action="append", default=[], metavar="NAME=LO:HI",
                     help="Another range for one of the varied parameters (readable name). Repeatable.")
+    ap.add_argument("--body", action="append", default=[], metavar="NAME=LO:HI",
+                    help="Also vary this body parameter (quadgait.body.BODY_PARAMETERS). Repeatable.")
+    ap.add_argument("--faster-than", type=float, default=None, metavar="V",
+                    help="Penalise candidates slower than V m/s (default: the body's Table 1 trot + 0.05).")
     args = ap.parse_args()
+    from quadgait.body import BODY_PARAMETERS
+
+    for text in args.body:
+        name, _, rng = text.partition("=")
+        if name not in BODY_PARAMETERS:
+            raise SystemExit(f"--body: {name!r} is not a body parameter; known: {', '.join(BODY_PARAMETERS)}")
+        lo, hi = (float(x) for x in rng.split(":"))
+        BODY[name] = (lo, hi)
+        VARY.clear()
+        VARY.update({**BODY, **SPEED})
     for text in args.bounds:
         name, _, rng = text.partition("=")
         if name not in VARY:
@@ -108,7 +126,7 @@ def main() -> None:
     t0 = time.perf_counter()
     for g in range(args.generations):
         unit = np.clip(np.asarray(es.ask()), 0, 1)
-        scores, runs = evaluate(unit, g, args.starts, args.seed, args.target)
+        scores, runs = evaluate(unit, g, args.starts, args.seed, args.target, args.faster_than)
         es.tell(list(unit), list(scores))
         all_runs.append(runs)
         i = int(np.argmin(scores))
@@ -123,7 +141,7 @@ def main() -> None:
         fam = runs[runs.role == "candidate"]["gait"].value_counts().to_dict()
         print(f"gen {g}: best {scores[i]:.3f} (so far {best['score']:.3f}), {time.perf_counter() - t0:.0f} s; {fam}",
               flush=True)
-    print(json.dumps({"target": args.target, "generations": args.generations, "population": args.population,
+    print(json.dumps({"target": args.target, "faster_than": args.faster_than, "generations": args.generations, "population": args.population,
                       "starts": args.starts, "runs": int(sum(len(r) for r in all_runs)),
                       "wall_s": round(time.perf_counter() - t0, 1), "ranges": VARY, "best": best}, indent=1))
 

@@ -1,4 +1,4 @@
-"""Find the speed schedule's knots by search and write assets/speed_schedule.toml.
+"""Find the speed schedule's knots by search and write quadgait/assets/speed_schedule.toml.
 
 Seed section 4 names seven speed parameters and the direction each moves as speed
 rises, (a)-(e). Table 1 is the knot at 1.1 m/s. Going outwards from it, each knot is a
@@ -7,7 +7,7 @@ CMA-ES search (``quadgait.search``) for the target speed with a regular gait
 parameter may move only in its direction, from the previous knot's value up to a
 limit: so the schedule is monotone by construction.
 
-Usage: python experiments/speed_schedule.py [--out assets/speed_schedule.toml]
+Usage: python experiments/speed_schedule.py [--out quadgait/assets/speed_schedule.toml]
        [--generations 8] [--population 12] [--work runs/schedule]
 """
 
@@ -71,7 +71,7 @@ def measured_speeds(schedule: SpeedSchedule, seeds: int, duration: float) -> np.
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--out", default="assets/speed_schedule.toml")
+    ap.add_argument("--out", default="quadgait/assets/speed_schedule.toml")
     ap.add_argument("--work", default="runs/schedule")
     ap.add_argument("--generations", type=int, default=8)
     ap.add_argument("--population", type=int, default=12)

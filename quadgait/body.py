@@ -26,6 +26,7 @@ import mujoco
 import numpy as np
 
 from quadgait.errors import BodyError
+from quadgait.resources import asset, find
 
 with contextlib.redirect_stdout(io.StringIO()):  # mjx prints "Failed to import warp" on stdout
     from mujoco import mjx
@@ -45,7 +46,7 @@ __all__ = [
 ]
 
 LEGS = ("LF", "LH", "RF", "RH")  # seed section 1: legs 1-4 (docs/model.md, reading 1)
-DEFAULT_MODEL = Path(__file__).resolve().parent.parent / "assets" / "quadruped.xml"
+DEFAULT_MODEL = asset("quadruped.xml")
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -165,9 +166,12 @@ def _from_mj_model(m: mujoco.MjModel, xml_hash: str, source: str, xml: str = "")
 
 
 def load(path: str | Path | None = None, *, xml: str | None = None) -> Body:
-    """Load a quadruped from an MJCF file (the bundled ``assets/quadruped.xml`` by default) or text."""
+    """Load a quadruped from an MJCF file (the bundled ``quadgait/assets/quadruped.xml`` by default) or text.
+
+    A relative path that names no file is looked up among the bundled files (:mod:`quadgait.resources`).
+    """
     if xml is None:
-        p = Path(path) if path is not None else DEFAULT_MODEL
+        p = find(path) if path is not None else DEFAULT_MODEL
         try:
             text = p.read_text()
         except OSError as e:

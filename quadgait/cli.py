@@ -92,7 +92,7 @@ def _config(duration: float, window: float | None, **settings: Any):
 @click.option("--speed", "speed_command", type=float, default=None,
               help="Speed command in m/s: the seven speed parameters from the speed schedule.")
 @click.option("--schedule", "schedule_file", metavar="FILE.toml", default=None,
-              help="Speed schedule for --speed [assets/speed_schedule.toml].")
+              help="Speed schedule for --speed [the bundled speed_schedule.toml].")
 @click.option("--engine", type=click.Choice(ENGINE_CHOICES), default="mjx", show_default=True, help=ENGINE_HELP)
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
 @click.option("--plot", "plot_file", metavar="FILE.png", default=None,
@@ -163,7 +163,7 @@ def run(assignments, params_file, duration, window, seed, start, dt, load_signal
 @click.option("--dt", type=float, help="Time step in s [the model's, 0.001].")
 @click.option("--engine", type=click.Choice(ENGINE_CHOICES), help=ENGINE_HELP + " [mjx]")
 @click.option("--model", "model_file", metavar="FILE.xml", help="MJCF model [bundled].")
-@click.option("--schedule", metavar="FILE.toml", help="Speed schedule for a speed axis [assets/speed_schedule.toml].")
+@click.option("--schedule", metavar="FILE.toml", help="Speed schedule for a speed axis [the bundled speed_schedule.toml].")
 @click.option("--overwrite", is_flag=True, help="Replace a different sweep in --out.")
 @click.option("--ray", "ray_address", metavar="ADDRESS", default=None,
               help="Run the chunks as Ray tasks: 'local' starts Ray here, else a cluster address ('auto', host:port).")

@@ -25,13 +25,17 @@ import tomli_w
 from quadgait.body import BODY_PARAMETERS
 from quadgait.errors import ParameterError
 from quadgait.params import resolve_name
+from quadgait.resources import find
 
 __all__ = ["read_params", "write_params", "read_toml"]
 
 
 def read_toml(path: str | Path, what: str, error: type[Exception] = ParameterError) -> dict[str, Any]:
-    """A TOML file's contents; ``error`` with a one-line message naming ``what`` and the path if unreadable."""
-    p = Path(path)
+    """A TOML file's contents; ``error`` with a one-line message naming ``what`` and the path if unreadable.
+
+    A relative path that names no file is looked up among the bundled files (:mod:`quadgait.resources`).
+    """
+    p = find(path)
     try:
         return tomllib.loads(p.read_text())
     except OSError as e:
@@ -42,7 +46,7 @@ def read_toml(path: str | Path, what: str, error: type[Exception] = ParameterErr
 
 def read_params(path: str | Path) -> tuple[dict[str, float], dict[str, float]]:
     """(model overrides by field name, body parameters) from a TOML parameter file."""
-    p = Path(path)
+    p = find(path)
     data = read_toml(p, "parameter file")
     table = data.get("params", {k: v for k, v in data.items() if not isinstance(v, dict)})
     body = data.get("body", {})

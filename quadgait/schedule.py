@@ -6,7 +6,7 @@ K^F_p.sw; every other parameter stays at Table 1 (docs/model.md, reading 7). The
 a table of knots (a command speed and the seven values), piecewise linear between knots
 and held constant beyond the ends; each parameter must be monotone over the knots in
 its direction, and Table 1 must be the knot at 1.1 m/s. It is data
-(``assets/speed_schedule.toml``), found by search (``experiments/speed_schedule.py``).
+(``quadgait/assets/speed_schedule.toml``), found by search (``experiments/speed_schedule.py``).
 """
 
 from __future__ import annotations
@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from quadgait.errors import ParameterError
+from quadgait.resources import asset
 from quadgait.params import TABLE1, resolve_name
 
 __all__ = [
@@ -44,7 +45,7 @@ DIRECTIONS: dict[str, int] = {
 }
 SPEED_PARAMETERS = tuple(DIRECTIONS)
 TABLE1_SPEED = 1.1  # m/s: Table 1 is the trot of Fig. 3(c) at 1.1 m/s
-DEFAULT_SCHEDULE = Path(__file__).resolve().parent.parent / "assets" / "speed_schedule.toml"
+DEFAULT_SCHEDULE = asset("speed_schedule.toml")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -181,5 +182,5 @@ def load_schedule(path: str | Path = DEFAULT_SCHEDULE) -> SpeedSchedule:
 
 @functools.lru_cache(maxsize=1)
 def default_schedule() -> SpeedSchedule:
-    """The bundled schedule (``assets/speed_schedule.toml``), read once per process."""
+    """The bundled schedule (``quadgait/assets/speed_schedule.toml``), read once per process."""
     return load_schedule(DEFAULT_SCHEDULE)

@@ -38,6 +38,7 @@ from quadgait import _choices, devices
 from quadgait._version import __version__
 from quadgait.body import BODY_PARAMETERS, Body, default_body, variants
 from quadgait.body import load as load_body
+from quadgait.resources import asset
 from quadgait.errors import ParameterError, QuadgaitError
 from quadgait.params import (
     PARAMETER_INFO,
@@ -64,7 +65,7 @@ __all__ = [
 ]
 
 MANIFEST = "_manifest.json"
-DEMO_SWEEP = Path(__file__).resolve().parent.parent / "assets" / "demo_sweep.toml"
+DEMO_SWEEP = asset("demo_sweep.toml")
 PLOTS = "_plots"
 SAMPLINGS = _choices.SAMPLINGS
 _CHUNK_RE = re.compile(r"^chunk-(\d{5,})\.parquet$")

@@ -1,7 +1,6 @@
-"""Guards for the gait gallery (assets/gaits/*.toml): each file loads and its set runs without falling."""
+"""Guards for the gait gallery (quadgait/assets/gaits/*.toml): each file loads and its set runs without falling."""
 
 import tomllib
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -10,13 +9,14 @@ from quadgait import body as B
 from quadgait import params as P
 from quadgait.gait import GAIT_NAMES
 from quadgait.paramfile import read_params
+from quadgait.resources import asset, bundled
 from quadgait.sim import SimConfig, simulate
 
-GALLERY = sorted((Path(__file__).resolve().parent.parent / "assets" / "gaits").glob("*.toml"))
+GALLERY = bundled("gaits")
 
 
 def test_the_gallery_is_there():
-    assert GALLERY, "assets/gaits holds no gallery file"
+    assert GALLERY, "quadgait/assets/gaits holds no gallery file"
 
 
 @pytest.mark.parametrize("path", GALLERY, ids=[p.stem for p in GALLERY])
@@ -35,12 +35,11 @@ def test_a_gallery_file_loads_and_runs_3_s_without_falling(path):
 
 
 def test_the_gallop_schedule_is_on_the_gallery_body_and_its_knots_run():
-    """assets/speed_schedule_gallop.toml: Table 1 at 1.1 m/s, the gallery's body, every knot runs 3 s."""
+    """quadgait/assets/speed_schedule_gallop.toml: Table 1 at 1.1 m/s, the gallery's body, every knot runs 3 s."""
     from quadgait.schedule import TABLE1_SPEED, load_schedule
 
-    root = Path(__file__).resolve().parent.parent
-    schedule = load_schedule(root / "assets" / "speed_schedule_gallop.toml")
-    _, trot_body = read_params(root / "assets" / "gaits" / "trot.toml")
+    schedule = load_schedule("speed_schedule_gallop.toml")  # found among the bundled files
+    _, trot_body = read_params(asset("gaits", "trot.toml"))
     assert dict(schedule.body) == trot_body
     assert schedule.departs is None and TABLE1_SPEED in schedule.speeds
     k = len(schedule.speeds)
