@@ -5,7 +5,8 @@ This module imports nothing (no JAX, no MuJoCo, no NumPy), so that the command l
 without starting JAX. The library modules take their constants from here:
 :mod:`quadgait.sim` (``LOAD_SIGNALS``, ``CPG_STARTS``, ``ENGINES``), :mod:`quadgait.cpg`
 (``SWING_RULES``), :mod:`quadgait.gait` (``GAIT_SOURCES``) and :mod:`quadgait.sweep`
-(``SAMPLINGS``).
+(``SAMPLINGS``); ``LEGS``, the leg order of every array, is :mod:`quadgait.body`'s,
+:mod:`quadgait.gait`'s, :mod:`quadgait.mujoco_engine`'s and the command line's.
 
 ``SEARCH_METHODS``, ``SEARCH_AGGREGATES`` and ``CAMERA_NAMES`` are the command line's
 spellings of :data:`quadgait.search.METHODS`, the aggregates :class:`quadgait.search.SearchSpec`
@@ -20,6 +21,7 @@ __all__ = [
     "CPG_STARTS",
     "ENGINES",
     "GAIT_SOURCES",
+    "LEGS",
     "LOAD_SIGNALS",
     "SAMPLINGS",
     "SEARCH_AGGREGATES",
@@ -27,6 +29,7 @@ __all__ = [
     "SWING_RULES",
 ]
 
+LEGS = ("LF", "LH", "RF", "RH")  # seed section 1: legs 1-4 (docs/model.md, reading 1)
 # The leg load fed back to the flexor (SimConfig.load_signal).
 LOAD_SIGNALS = {
     "foot_normal": "normal ground reaction force on each foot (N), 0 in the air (docs/model.md, reading 5)",

@@ -1,50 +1,15 @@
 """Throughput benchmark: both engines' closed loops against their baselines, side by side in one run.
 
-What :func:`run_benchmark` measures, on one machine and one model (the bundled body unless given):
+:func:`run_benchmark` times, on one machine and one model (the bundled body unless given),
+the fused MJX rollout and the MuJoCo C engine's closed loop against MJX physics alone (zero
+control, a replayed walk, the replayed walk with no convergence stop), a Python loop
+(:class:`NumpyController`) and ``mujoco.rollout`` open loop; the first call's time in new
+processes with an empty and a warm persistent cache; memory per set; and the ratios against
+the project's goals (:data:`GOALS`). What each figure of the result means, the goals and the
+numbers measured so far: docs/performance.md.
 
-1. ``fused_steps_per_s`` {B: env-steps/s}: the closed-loop rollout of :func:`quadgait.sim.simulate`
-   (Table 1 with a little spread in k2, seeds ``arange(B)``), timed after a first (compiling) call.
-2. ``mjx_physics_steps_per_s`` {B: env-steps/s}: MJX physics alone, zero control,
-   ``jit(vmap(fori_loop(mjx.step)))`` over B copies of the home pose, same model and steps.
-   ``mjx_physics_replay_steps_per_s``: the same function fed, open loop, the controls that
-   the NumPy controller applies in MuJoCo C (:func:`replay_controls`): physics doing the
-   work of a walk. Zero control lets the body sink onto its joint limits, which is cheaper
-   to simulate than a walk, so ``controller_overhead`` (vs zero control, the goal's
-   definition) also counts that difference; ``controller_overhead_vs_replay`` does not.
-   ``mjx_physics_full_solver_steps_per_s``: the replayed walk with the Newton tolerance 0,
-   so that no step stops on convergence (only when the cost stops falling): an upper
-   bound on the fused rollout's solver work (it stops on the model's tolerance, 1e-5 for
-   the bundled body, some of the time; with MuJoCo's default 1e-8, out of float32's reach on
-   a walk, almost never), so ``controller_overhead_vs_full_solver``, against it, is a lower
-   bound on what the CPG, PD, load decoding and bookkeeping cost (negative where the fused
-   rollout stops early more).
-3. ``python_loop_steps_per_s``: MuJoCo C ``mj_step`` with the project's controller in NumPy
-   in a Python loop (:class:`NumpyController`, a thin use of :mod:`quadgait.controller`,
-   loads from the C engine's touch sensors), one env, one thread.
-4. ``rollout_steps_per_s`` {B: steps/s}: ``mujoco.rollout`` open loop on ``os.cpu_count()``
-   threads, zero control (and ``rollout_replay_steps_per_s`` with the replayed controls:
-   the physics of a walk without a controller).
-   ``mujoco_closed_loop_steps_per_s`` {B: env-steps/s}: the MuJoCo C engine
-   (``SimConfig(engine="mujoco")``, :mod:`quadgait.mujoco_engine`) on the fused rollout's
-   sets, timed in alternation with the open-loop replay at the rollout batches
-   (:data:`REPLAY_ROUNDS` rounds, best of each), alone at the others.
-5. ``compile_s``: the first call of the fused rollout in a new process with a fresh (empty)
-   persistent cache; ``compile_cached_s``: the same first call in another new process whose
-   persistent cache the first one filled (tracing and cache load included).
-6. ``bytes_per_set``: peak-RSS growth of one rollout call in a process at B = 1024 against
-   one at B = 256, per set (after compile, freed memory given back and the peak mark reset);
-   ``record_bytes_per_set`` is the analytic recording size.
-7. ``ratios`` against the project's goals (:data:`GOALS`), ``meets_goals``: the best engine
-   and MJX against the open-loop replay, both engines against the Python loop, at
-   :data:`REFERENCE_BATCH`.
-
-Rates are best-of-a-few timed calls (a call of >= 1 s is timed once): the machine may be
-shared, so compare the ratios, measured seconds apart in one run, rather than absolute
-rates across runs. ``machine`` records the load average at start and end.
-
-The CLI: ``json.dumps(run_benchmark(quick=quick))`` for ``--json``, else
-``format_report(run_benchmark(quick=quick))``. ``python -m quadgait.bench [--quick] [--json]``
-does the same.
+The CLI: ``quadgait bench [--quick] [--json] [--engine E]``; ``python -m quadgait.bench
+[--quick] [--json]`` does the same (and runs the benchmark's subprocesses, ``--child``).
 """
 
 from __future__ import annotations
@@ -91,15 +56,17 @@ QUICK = {
     "python_loop_steps": 150,
     "compile_batch": 4,
 }
-# The project's goals for the ratios (see docs/performance.md, where each goal is stated and tracked).
-GOALS = {
-    "best_engine_over_rollout_replay": ">= 0.9",
-    "fused_over_rollout_replay": ">= 0.5 (stretch)",
-    "controller_overhead": "< 0.05 at every batch",
-    "fused_over_python_loop": ">= 4.0",
-    "mujoco_over_python_loop": ">= 4.0",
-    "compile_cached_s": "< 3.0",
+# The project's goals for the ratios (see docs/performance.md, where each goal is stated and tracked):
+# ratio -> (comparison, limit, note, the engine the goal is about; None: the best of those timed).
+GOAL_LIMITS = {
+    "best_engine_over_rollout_replay": (">=", 0.9, "", None),
+    "fused_over_rollout_replay": (">=", 0.5, " (stretch)", "mjx"),
+    "controller_overhead": ("<", 0.05, " at every batch", "mjx"),
+    "fused_over_python_loop": (">=", 4.0, "", "mjx"),
+    "mujoco_over_python_loop": (">=", 4.0, "", "mujoco"),
+    "compile_cached_s": ("<", 3.0, "", "mjx"),
 }
+GOALS = {name: f"{op} {limit}{note}" for name, (op, limit, note, _) in GOAL_LIMITS.items()}
 ENGINES = ("mjx", "mujoco")
 REPLAY_ROUNDS = 4  # open-loop replay and the MuJoCo closed loop timed in alternation, best of each
 K2_SPREAD = (0.07, 0.09)  # k2 (Table 1: 0.08) drawn uniformly, so that the sets differ
@@ -401,20 +368,12 @@ def _child(spec: dict[str, Any]) -> dict[str, Any]:
     from quadgait.cache import enable_compilation_cache
 
     enable_compilation_cache(spec["cache"])  # "off" leaves it off
+    from quadgait import sim  # noqa: F401  (imported before the timed calls)
     from quadgait.body import default_body
-    from quadgait.sim import simulate
 
-    body = default_body()
-    config = bench_config(spec["steps"])
-    params = _bench_params(spec["batch"])
-    seeds = np.arange(spec["batch"])
+    job = _ClosedLoop(default_body(), bench_config(spec["steps"]), spec["batch"])
     out: dict[str, Any] = {"batch": spec["batch"], "mode": spec["mode"]}
-
-    def call() -> Any:
-        return simulate(params, seeds=seeds, body=body, config=config)
-
     if spec["mode"] == "memory":
-        job = _ClosedLoop(body, config, spec["batch"])
         out["compile_s"] = job.compile()
         out["rss_after_compile_kb"] = _status_kb("VmRSS")
         out["trimmed"] = _malloc_trim()
@@ -426,12 +385,12 @@ def _child(spec: dict[str, Any]) -> dict[str, Any]:
         out["env_steps"] = r.env_steps
         return out
     t0 = time.perf_counter()
-    r = call()
+    r = job._call()
     out["first_call_s"] = time.perf_counter() - t0
     out["env_steps"] = r.env_steps
     if spec.get("second"):
         t0 = time.perf_counter()
-        call()
+        job._call()
         out["second_call_s"] = time.perf_counter() - t0
     out["hwm_kb"] = _status_kb("VmHWM")
     return out
@@ -519,12 +478,6 @@ def _machine() -> dict[str, Any]:
 
     from quadgait import devices
 
-    try:
-        from importlib.metadata import version
-
-        mjx_version = version("mujoco-mjx")
-    except Exception:  # noqa: BLE001
-        mjx_version = None
     return {
         "cpu_count": os.cpu_count(),
         "cpu_affinity": devices.usable_cores(),
@@ -532,9 +485,9 @@ def _machine() -> dict[str, Any]:
         "platform": platform.platform(),
         "python": platform.python_version(),
         "jax": jax.__version__,
-        "jaxlib": _jaxlib_version(),
+        "jaxlib": _version("jaxlib"),
         "mujoco": mujoco.__version__,
-        "mujoco_mjx": mjx_version,
+        "mujoco_mjx": _version("mujoco-mjx"),
         "device": str(jax.devices()[0]),
         "devices": devices.count(),  # the batch is split over these (quadgait.devices)
         "device_batch_max": devices.DEVICE_BATCH_MAX,
@@ -543,12 +496,13 @@ def _machine() -> dict[str, Any]:
     }
 
 
-def _jaxlib_version() -> str | None:
-    try:
-        import jaxlib
+def _version(distribution: str) -> str | None:
+    """An installed distribution's version, None when it is not installed."""
+    from importlib.metadata import PackageNotFoundError, version
 
-        return jaxlib.__version__
-    except Exception:  # noqa: BLE001
+    try:
+        return version(distribution)
+    except PackageNotFoundError:
         return None
 
 
@@ -560,6 +514,16 @@ def _at(mapping: dict[int, float], batch: int) -> tuple[int, float]:
     return key, mapping[key]
 
 
+def _meets_goals(ratios: dict[str, Any], engines: Sequence[str]) -> dict[str, bool | None]:
+    """Each goal of :data:`GOAL_LIMITS` met (at every batch for a ratio by batch); None where its engine was not run."""
+    meets: dict[str, bool | None] = {}
+    for name, (op, limit, _, engine) in GOAL_LIMITS.items():
+        values = ratios[name].values() if isinstance(ratios[name], dict) else [ratios[name]]
+        met = all(v >= limit if op == ">=" else v < limit for v in values)
+        meets[name] = None if engine is not None and engine not in engines else met
+    return meets
+
+
 def run_benchmark(
     batches: Sequence[int] = DEFAULT_BATCHES,
     steps: int | None = None,
@@ -569,7 +533,7 @@ def run_benchmark(
     progress: bool = True,
     engines: Sequence[str] = ENGINES,
 ) -> dict[str, Any]:
-    """Measure the fused rollout and its baselines in one run; a JSON-ready dict (see module doc).
+    """Measure the fused rollout and its baselines in one run; a JSON-ready dict (its figures: docs/performance.md).
 
     Phases: (a-b) per batch, warm the fused rollout and physics alone (a first call, which
     compiles), then time one and the other; (c) the Python loop and ``mujoco.rollout``; (d) compile
@@ -691,13 +655,11 @@ def run_benchmark(
         # (d) compile: a new process with an empty persistent cache, then one with it filled.
         t0 = time.perf_counter()
         compile_spec = {"batch": compile_batch, "steps": steps, "mode": "compile"}
-        cold, warm, mem = {"first_call_s": math.nan, "batch": compile_batch, "where": "not run"}, {"first_call_s": math.nan}, {}
-        if not want_mjx:
-            pass
-        elif quick:
+        cold, warm = {"first_call_s": math.nan, "batch": compile_batch, "where": "not run"}, {"first_call_s": math.nan}
+        if want_mjx and quick:
             cold = {"batch": batches[0], "first_call_s": fused[batches[0]]["compile_s"], "where": "this process"}
             warm_cache = memory_cache
-        else:
+        elif want_mjx:
             log(f"compile: new process, empty persistent cache, B={compile_batch}")
             cold = _collect(_spawn({**compile_spec, "cache": cold_cache, "second": True}), "compile, empty cache")
             cold["where"] = "new process, empty persistent cache"
@@ -744,14 +706,14 @@ def run_benchmark(
     overhead_replay = {b: 1.0 - fused_rate[b] / replay_rate[b] for b in fused}
     full_rate = {b: full_solver[b]["steps_per_s"] for b in full_solver}
     overhead_full = {b: 1.0 - fused_rate[b] / full_rate[b] for b in fused}
-    best_engine = max((x for x in (ref_fused, ref_closed) if math.isfinite(x)), default=math.nan)
+    best_rate, best_engine = max(((v, k) for k, v in (("mjx", ref_fused), ("mujoco", ref_closed)) if math.isfinite(v)),
+                                 default=(math.nan, None))
     loop_rate = loop["steps_per_s"]
     ratios = {
         "reference_batch": ref_b,
         "rollout_batch": roll_b,
-        "best_engine_over_rollout_replay": best_engine / ref_replay,
-        "best_engine": max(((v, k) for k, v in (("mjx", ref_fused), ("mujoco", ref_closed)) if math.isfinite(v)),
-                           default=(math.nan, None))[1],
+        "best_engine_over_rollout_replay": best_rate / ref_replay,
+        "best_engine": best_engine,
         "fused_over_rollout_replay": ref_fused / ref_replay,
         "mujoco_over_rollout_replay": ref_closed / ref_replay,
         # the median over rounds of the closed loop against the replay timed just before it
@@ -767,15 +729,7 @@ def run_benchmark(
         "mjx_physics_over_rollout": physics_rate.get(ref_b, math.nan) / ref_rollout,
         "compile_cached_s": warm["first_call_s"],
     }
-    # None where the engine a goal is about was not timed (--engine).
-    meets = {
-        "best_engine_over_rollout_replay": ratios["best_engine_over_rollout_replay"] >= 0.9,
-        "fused_over_rollout_replay": ratios["fused_over_rollout_replay"] >= 0.5 if want_mjx else None,
-        "controller_overhead": all(v < 0.05 for v in overhead.values()) if want_mjx else None,
-        "fused_over_python_loop": ratios["fused_over_python_loop"] >= 4.0 if want_mjx else None,
-        "mujoco_over_python_loop": ratios["mujoco_over_python_loop"] >= 4.0 if want_c else None,
-        "compile_cached_s": warm["first_call_s"] < 3.0 if want_mjx else None,
-    }
+    meets = _meets_goals(ratios, engines)
     machine["loadavg_end"] = list(os.getloadavg())
     default_samples = SimConfig().steps(body)[2]
     result = {

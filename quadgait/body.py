@@ -25,6 +25,7 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 
+from quadgait._choices import LEGS
 from quadgait.errors import BodyError
 from quadgait.resources import asset, find
 
@@ -45,7 +46,6 @@ __all__ = [
     "mjx",
 ]
 
-LEGS = ("LF", "LH", "RF", "RH")  # seed section 1: legs 1-4 (docs/model.md, reading 1)
 DEFAULT_MODEL = asset("quadruped.xml")
 
 

@@ -16,7 +16,7 @@ from quadgait import _choices
 from quadgait._version import __version__
 from quadgait.errors import QuadgaitError
 
-LEG_NAMES = ("LF", "LH", "RF", "RH")
+LEG_NAMES = _choices.LEGS  # = quadgait.body.LEGS, quadgait.gait.LEGS
 # The options' choices come from quadgait._choices (light: --help answers without importing JAX), where
 # quadgait.sim, .cpg, .gait and .sweep take them from.
 ENGINE_CHOICES = tuple(_choices.ENGINES)  # = quadgait.sim.ENGINES' keys
@@ -47,18 +47,31 @@ def cli() -> None:
     """quadgait: batch gait explorer for the Fukuoka-Habu-Fukui (2015) quadruped."""
 
 
-def _model_overrides(assignments: tuple[str, ...], params_file: str | None) -> tuple[dict[str, float], dict[str, float]]:
-    """(model overrides, body values): a parameter file first, then ``--set`` on top."""
+_Values = tuple[dict[str, float], dict[str, float]]  # (model values by field name, body values)
+
+
+def _stack(*layers: _Values) -> _Values:
+    """Layers of (model, body) values merged, each over the ones before it (a later value wins)."""
+    model: dict[str, float] = {}
+    body: dict[str, float] = {}
+    for layer_model, layer_body in layers:
+        model.update(layer_model)
+        body.update(layer_body)
+    return model, body
+
+
+def _cli_values(assignments: tuple[str, ...], params_file: str | None, *under: _Values) -> _Values:
+    """The fixed values of every command: ``under`` (a sweep file's), then the ``--params`` file, then ``--set``.
+
+    Read (and refused) in that order; model and body values apart, in the order they came.
+    """
     from quadgait.paramfile import read_params
 
-    overrides: dict[str, float] = {}
-    body_values: dict[str, float] = {}
+    layers = list(under)
     if params_file is not None:
-        overrides, body_values = read_params(params_file)
-    fixed_model, fixed_body = _split_assignments(assignments)
-    overrides.update(fixed_model)
-    body_values.update(fixed_body)
-    return overrides, body_values
+        layers.append(read_params(params_file))
+    layers.append(_split_assignments(assignments))
+    return _stack(*layers)
 
 
 def _default_window(duration: float) -> float:
@@ -106,11 +119,10 @@ def run(assignments, params_file, duration, window, seed, start, dt, load_signal
     from quadgait.sim import simulate
     from quadgait.summary import provenance, summarize
 
-    overrides, body_values = _model_overrides(assignments, params_file)
-    if speed_command is not None:
-        scheduled, schedule_body = _schedule_params(speed_command, schedule_file, overrides)
-        overrides = {**scheduled, **overrides}
-        body_values = {**schedule_body, **body_values}  # the body the schedule was found on, unless set
+    overrides, body_values = _cli_values(assignments, params_file)
+    if speed_command is not None:  # under them: the speed parameters, and the body the schedule was found on
+        overrides, body_values = _stack(_schedule_params(speed_command, schedule_file, overrides),
+                                        (overrides, body_values))
     params = from_mapping(overrides, TABLE1)
     base = body_mod.load(model_file) if model_file else body_mod.default_body()
     config = _config(duration, window, start=start, dt=dt, load_signal=load_signal, engine=engine,
@@ -232,19 +244,11 @@ def _sweep_spec(axis_texts, assignments, params_file, sweep_file, model_file, op
 
     settings: dict[str, Any] = {}
     axes: list[Any] = []
-    model_over: dict[str, float] = {}
-    body_over: dict[str, float] = {}
+    file_model: dict[str, float] = {}
+    file_body: dict[str, float] = {}
     if sweep_file:
-        settings, axes, model_over, body_over = sw.spec_from_file(sweep_file)
-    if params_file:
-        from quadgait.paramfile import read_params
-
-        file_model, file_body = read_params(params_file)
-        model_over.update(file_model)
-        body_over.update(file_body)
-    fixed_model, fixed_body = _split_assignments(assignments)
-    model_over.update(fixed_model)
-    body_over.update(fixed_body)
+        settings, axes, file_model, file_body = sw.spec_from_file(sweep_file)
+    model_over, body_over = _cli_values(assignments, params_file or None, (file_model, file_body))
     if axis_texts:
         axes = [sw.parse_axis(t) for t in axis_texts]
     settings.update({k: v for k, v in options.items() if v is not None})
@@ -377,11 +381,8 @@ def _run_options(what: str):
 
 
 def _fixed_values(assignments, params_file) -> tuple[tuple[tuple[str, float], ...], tuple[tuple[str, float], ...]]:
-    """The fixed model and body values of a search or an atlas (``--params``, then ``--set``), sorted."""
-    model_over, body_over = _model_overrides((), params_file)
-    fixed_model, fixed_body = _split_assignments(assignments)
-    model_over.update(fixed_model)
-    body_over.update(fixed_body)
+    """The fixed model and body values of a search or an atlas (:func:`_cli_values`), sorted."""
+    model_over, body_over = _cli_values(assignments, params_file)
     return tuple(sorted(model_over.items())), tuple(sorted(body_over.items()))
 
 
@@ -613,7 +614,7 @@ def render(video, assignments, params_file, duration, window, playback, seed, st
     ok, why = render_mod.rendering_available()
     if not ok:
         raise render_mod.RenderUnavailable(why)
-    overrides, body_values = _model_overrides(assignments, params_file)
+    overrides, body_values = _cli_values(assignments, params_file)
     params = from_mapping(overrides, TABLE1)
     base = body_mod.load(model_file) if model_file else body_mod.default_body()
     config = SimConfig(duration=duration, record_window=window, record_interval=playback / fps, start=start,

@@ -136,7 +136,7 @@ import numpy as np
 
 from quadgait import _choices
 
-LEGS = ("LF", "LH", "RF", "RH")
+LEGS = _choices.LEGS
 GAIT_NAMES = (
     "walk_lateral", "walk_diagonal", "trot", "pace", "bound", "half_bound", "pronk",
     "canter_left", "canter_right", "gallop_transverse_left", "gallop_transverse_right",

@@ -38,6 +38,7 @@ import numpy as np
 from mujoco import rollout as mj_rollout
 
 from quadgait import cpg, devices
+from quadgait._choices import LEGS
 from quadgait.body import Body, variant_model
 from quadgait.controller import Sensors, make_controller, per_set
 from quadgait.errors import BodyError, ConfigError
@@ -61,7 +62,7 @@ def engine_model(body: Body) -> mujoco.MjModel:
         raise BodyError("the MuJoCo C engine needs the body's MJCF text: load it with quadgait.body.load")
     spec = mujoco.MjSpec.from_string(body.xml)
     m0 = body.mj_model
-    for leg, g in zip(("LF", "LH", "RF", "RH"), body.foot_geoms):
+    for leg, g in zip(LEGS, body.foot_geoms):
         geom = spec.geom(mujoco.mj_id2name(m0, mujoco.mjtObj.mjOBJ_GEOM, int(g)))
         parent = spec.body(mujoco.mj_id2name(m0, mujoco.mjtObj.mjOBJ_BODY, int(m0.geom_bodyid[g])))
         if m0.geom_type[g] != mujoco.mjtGeom.mjGEOM_SPHERE:
@@ -77,7 +78,7 @@ def engine_model(body: Body) -> mujoco.MjModel:
         size=1.05 * np.asarray(m0.geom_size[tg]))
     spec.add_sensor(name=f"{_PREFIX}trunk_load", type=mujoco.mjtSensor.mjSENS_TOUCH,
                     objtype=mujoco.mjtObj.mjOBJ_SITE, objname=f"{_PREFIX}trunk")
-    for leg, a in zip(("LF", "LH", "RF", "RH"), body.knee_actuator):
+    for leg, a in zip(LEGS, body.knee_actuator):
         spec.add_sensor(name=f"{_PREFIX}{leg}_knee_force", type=mujoco.mjtSensor.mjSENS_ACTUATORFRC,
                         objtype=mujoco.mjtObj.mjOBJ_ACTUATOR,
                         objname=mujoco.mj_id2name(m0, mujoco.mjtObj.mjOBJ_ACTUATOR, int(a)))

@@ -60,31 +60,9 @@ class ParamInfo:
     positive: bool = False  # must be > 0 (time constants, stiffnesses)
 
 
-# The fields, in Table 1's order. Readable name -> (symbol, unit, equation, meaning).
-PARAMETER_INFO: dict[str, ParamInfo] = {
-    "rise_time": ParamInfo("T_r", "s", "Eqs. (1), (4)", "time constant of the inner states u", True),
-    "adaptation_time": ParamInfo("T_a", "s", "Eqs. (2), (5)", "time constant of the fatigue v", True),
-    "descending_drive": ParamInfo("s", "1", "Eqs. (1), (4)", "tonic descending input from the brainstem"),
-    "fatigue_weight": ParamInfo("b", "1", "Eqs. (1), (4)", "weight of the fatigue (recurrent inhibition)"),
-    "contralateral_weight": ParamInfo("alpha", "1", "Eq. (7)", "CPG coupling between left and right legs"),
-    "ipsilateral_weight": ParamInfo("beta", "1", "Eq. (7)", "CPG coupling between fore and hind legs of a side"),
-    "mutual_inhibition": ParamInfo("gamma", "1", "Eq. (7)", "extensor-flexor inhibition within a leg"),
-    "hip_origin": ParamInfo("theta_0", "rad", "Eq. (10)", "origin of the hip angle feedback"),
-    "hip_feedback_gain": ParamInfo("k1", "1/rad", "Eq. (10)", "weight of the hip angle feedback"),
-    "load_feedback_gain": ParamInfo("k2", "1/N", "main text Eq. (1)", "weight of the leg loading feedback"),
-    "hip_target_swing": ParamInfo("theta_d_sw", "rad", "Eq. (8)", "hip target angle in swing"),
-    "hip_target_stance": ParamInfo("theta_d_st", "rad", "Eq. (8)", "hip target angle in stance"),
-    "hip_kp_swing": ParamInfo("Kp_hip_sw", "N m/rad", "Eq. (8)", "hip P-gain in swing", True),
-    "hip_kd_swing": ParamInfo("Kv_hip_sw", "N m s/rad", "Eq. (8)", "hip D-gain in swing", True),
-    "hip_kp_stance": ParamInfo("Kp_hip_st", "N m/rad", "Eq. (8)", "hip P-gain in stance", True),
-    "hip_kd_stance": ParamInfo("Kv_hip_st", "N m s/rad", "Eq. (8)", "hip D-gain in stance", True),
-    "knee_target_swing": ParamInfo("l_d_sw", "m", "Eq. (9)", "linear-joint target length in swing", True),
-    "knee_target_stance": ParamInfo("l_d_st", "m", "Eq. (9)", "linear-joint target length in stance", True),
-    "knee_kp_swing": ParamInfo("Kp_knee_sw", "N/m", "Eq. (9)", "linear-joint P-gain (stiffness) in swing", True),
-    "knee_kd_swing": ParamInfo("Kv_knee_sw", "N s/m", "Eq. (9)", "linear-joint D-gain in swing", True),
-    "knee_kp_stance": ParamInfo("Kp_knee_st", "N/m", "Eq. (9)", "linear-joint P-gain (stiffness) in stance", True),
-    "knee_kd_stance": ParamInfo("Kv_knee_st", "N s/m", "Eq. (9)", "linear-joint D-gain in stance", True),
-}
+def _info(symbol: str, unit: str, equation: str, description: str, positive: bool = False) -> Any:
+    """A field of :class:`Params` that carries what it means (:class:`ParamInfo`, in its metadata)."""
+    return dataclasses.field(metadata={"info": ParamInfo(symbol, unit, equation, description, positive)})
 
 
 @jax.tree_util.register_dataclass
@@ -95,31 +73,33 @@ class Params:
     Each field is a scalar or an array with a leading batch axis [B]. Construct with
     keyword arguments, or from names in either spelling with :func:`from_mapping`.
     Nothing is checked at construction (the class is also built inside jit traces);
-    call :meth:`validate` at the boundary.
+    call :meth:`validate` at the boundary. Each field's metadata holds what it means
+    (``metadata["info"]``, a :class:`ParamInfo`): :data:`PARAMETER_INFO` is read from them.
     """
 
-    rise_time: Any  # T_r, s, Eqs. (1), (4)
-    adaptation_time: Any  # T_a, s, Eqs. (2), (5)
-    descending_drive: Any  # s, Eqs. (1), (4)
-    fatigue_weight: Any  # b, Eqs. (1), (4)
-    contralateral_weight: Any  # alpha, Eq. (7)
-    ipsilateral_weight: Any  # beta, Eq. (7)
-    mutual_inhibition: Any  # gamma, Eq. (7)
-    hip_origin: Any  # theta_0, rad, Eq. (10)
-    hip_feedback_gain: Any  # k1, Eq. (10)
-    load_feedback_gain: Any  # k2, 1/N, main-text Eq. (1) (docs/model.md, reading 5)
-    hip_target_swing: Any  # theta_d.sw, rad, Eq. (8)
-    hip_target_stance: Any  # theta_d.st, rad, Eq. (8)
-    hip_kp_swing: Any  # K^tau_p.sw, N m/rad, Eq. (8)
-    hip_kd_swing: Any  # K^tau_v.sw, N m s/rad, Eq. (8)
-    hip_kp_stance: Any  # K^tau_p.st, N m/rad, Eq. (8)
-    hip_kd_stance: Any  # K^tau_v.st, N m s/rad, Eq. (8)
-    knee_target_swing: Any  # l_d.sw, m, Eq. (9)
-    knee_target_stance: Any  # l_d.st, m, Eq. (9)
-    knee_kp_swing: Any  # K^F_p.sw, N/m, Eq. (9)
-    knee_kd_swing: Any  # K^F_v.sw, N s/m, Eq. (9)
-    knee_kp_stance: Any  # K^F_p.st, N/m, Eq. (9)
-    knee_kd_stance: Any  # K^F_v.st, N s/m, Eq. (9)
+    rise_time: Any = _info("T_r", "s", "Eqs. (1), (4)", "time constant of the inner states u", True)
+    adaptation_time: Any = _info("T_a", "s", "Eqs. (2), (5)", "time constant of the fatigue v", True)
+    descending_drive: Any = _info("s", "1", "Eqs. (1), (4)", "tonic descending input from the brainstem")
+    fatigue_weight: Any = _info("b", "1", "Eqs. (1), (4)", "weight of the fatigue (recurrent inhibition)")
+    contralateral_weight: Any = _info("alpha", "1", "Eq. (7)", "CPG coupling between left and right legs")
+    ipsilateral_weight: Any = _info("beta", "1", "Eq. (7)", "CPG coupling between fore and hind legs of a side")
+    mutual_inhibition: Any = _info("gamma", "1", "Eq. (7)", "extensor-flexor inhibition within a leg")
+    hip_origin: Any = _info("theta_0", "rad", "Eq. (10)", "origin of the hip angle feedback")
+    hip_feedback_gain: Any = _info("k1", "1/rad", "Eq. (10)", "weight of the hip angle feedback")
+    # main-text Eq. (1): docs/model.md, reading 5
+    load_feedback_gain: Any = _info("k2", "1/N", "main text Eq. (1)", "weight of the leg loading feedback")
+    hip_target_swing: Any = _info("theta_d_sw", "rad", "Eq. (8)", "hip target angle in swing")
+    hip_target_stance: Any = _info("theta_d_st", "rad", "Eq. (8)", "hip target angle in stance")
+    hip_kp_swing: Any = _info("Kp_hip_sw", "N m/rad", "Eq. (8)", "hip P-gain in swing", True)
+    hip_kd_swing: Any = _info("Kv_hip_sw", "N m s/rad", "Eq. (8)", "hip D-gain in swing", True)
+    hip_kp_stance: Any = _info("Kp_hip_st", "N m/rad", "Eq. (8)", "hip P-gain in stance", True)
+    hip_kd_stance: Any = _info("Kv_hip_st", "N m s/rad", "Eq. (8)", "hip D-gain in stance", True)
+    knee_target_swing: Any = _info("l_d_sw", "m", "Eq. (9)", "linear-joint target length in swing", True)
+    knee_target_stance: Any = _info("l_d_st", "m", "Eq. (9)", "linear-joint target length in stance", True)
+    knee_kp_swing: Any = _info("Kp_knee_sw", "N/m", "Eq. (9)", "linear-joint P-gain (stiffness) in swing", True)
+    knee_kd_swing: Any = _info("Kv_knee_sw", "N s/m", "Eq. (9)", "linear-joint D-gain in swing", True)
+    knee_kp_stance: Any = _info("Kp_knee_st", "N/m", "Eq. (9)", "linear-joint P-gain (stiffness) in stance", True)
+    knee_kd_stance: Any = _info("Kv_knee_st", "N s/m", "Eq. (9)", "linear-joint D-gain in stance", True)
 
     def replace(self, **overrides: Any) -> Params:
         """A copy with fields replaced; names in either spelling (``k2=0.05``)."""
@@ -143,6 +123,9 @@ class Params:
                 raise ParameterError(f"parameter {label} must be > 0, got {_show(value)}")
         return self
 
+
+# The fields, in Table 1's order: readable name -> what it means (the fields' metadata).
+PARAMETER_INFO: dict[str, ParamInfo] = {f.name: f.metadata["info"] for f in dataclasses.fields(Params)}
 
 register_export_type(Params)  # rollout arguments: saved programs (quadgait.cache.exported)
 

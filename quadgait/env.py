@@ -1,0 +1,352 @@
+"""One body in MJX physics under the controller, as pure functions: the step that :func:`quadgait.sim.simulate` runs.
+
+:func:`make_env` returns an :class:`Env`, in the style of jax-md's ``(init_fn, apply_fn)``
+pairs and MuJoCo Playground's environments: ``reset(key) -> EnvState`` and
+``step(state) -> EnvState``, one physics step of ``dt`` with the controller applied. An
+:class:`EnvState` is an immutable pytree (the ``mjx.Data``, the CPG state, the step count,
+the fall and divergence flags), so a user's own ``jax.lax.scan`` or Python loop runs it,
+``jax.vmap`` batches it over keys or parameter sets, and ``jax.grad`` differentiates a short
+rollout. :func:`~quadgait.sim.simulate` vmaps exactly this step over its batch and records
+:meth:`Env.record` every ``record_interval``: one step, not two copies of it.
+
+One ``step`` is ``physics_step(state, *controller.apply(state.cpg, sensors(state), dt)[::-1])``,
+in words:
+
+1. :func:`sensors`: hip angles theta_i and rates (docs/model.md, reading 4), linear-joint
+   lengths l_i and rates (reading 6) from the state before the step, and the load N_i read
+   after the previous step (readings 5 and 8);
+2. the controller (:func:`quadgait.controller.make_controller`): feedback (Eq. 10 and
+   feed2, reading 5), the CPG over ``dt`` (Eqs. 1-7), swing or stance (reading 3), the PD
+   torques and forces (Eqs. 8-9);
+3. :meth:`Env.physics_step`: the torques and forces into ``mjx.step``, then the loads read
+   for the next update, the fault check (a non-finite set is frozen and flagged) and the
+   fall check.
+
+Another controller couples through the two halves: read :meth:`Env.sensors` (or the
+state), compute a :class:`~quadgait.controller.Command`, and call :meth:`Env.physics_step`.
+
+Observations are plain functions of the state: :func:`trunk_position`,
+:func:`trunk_quaternion`, :func:`trunk_velocity`, :func:`foot_forces`, :func:`contacts`,
+:func:`loads`, :func:`cpg_state`, :func:`fell`, :func:`diverged`.
+
+Differentiation: MJX's constraint solver runs a ``jax.lax.while_loop`` (Newton iterations
+until the tolerance), which reverse mode cannot transpose. The physics call is therefore a
+``jax.custom_vjp`` whose backward pass builds the step's Jacobian in forward mode
+(:func:`_physics`): the forward numbers are MJX's own, ``jax.grad`` works through ``step``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from quadgait import cpg
+from quadgait.body import Body, default_body, mjx
+from quadgait.controller import Command, Controller, Sensors, make_controller
+from quadgait.params import TABLE1, Params
+from quadgait.sim import (
+    _INTEGRATED,
+    CONTACT_FORCE_MIN,
+    DIVERGED_SPEED,
+    Recording,
+    SimConfig,
+    _configured_model,
+    _picker,
+    _placer,
+    foot_loads,
+    lowest_corner,
+    trunk_box,
+    trunk_up_row,
+)
+
+__all__ = [
+    "EnvState",
+    "Env",
+    "make_env",
+    "trunk_position",
+    "trunk_quaternion",
+    "trunk_velocity",
+    "foot_forces",
+    "contacts",
+    "loads",
+    "cpg_state",
+    "fell",
+    "diverged",
+]
+
+
+class EnvState(NamedTuple):
+    """One body's state between steps (a pytree; leading axes [...] when vmapped)."""
+
+    data: Any  # mjx.Data: the physics state
+    cpg: cpg.CPGState  # the controller's state: u, v of the half-centers, Eqs. (1)-(7)
+    step: jax.Array  # int32 steps taken: time = step x dt, exact (no float32 sum)
+    fell_time: jax.Array  # int32 step at which the body fell, -1 until it does
+    diverged_time: jax.Array  # int32 step at which the state went non-finite, -1 until it does
+    work: jax.Array  # actuator work, J: sum over counted steps of (|tau dtheta| + |F dl|) dt
+    feet: jax.Array  # [4] foot normal forces read after the last step (N)
+    load: jax.Array  # [4] load signal N_i read after the last step: the next step's feed2 input (reading 5)
+
+
+class Env(NamedTuple):
+    """One body under the controller: pure functions of an :class:`EnvState` (see :func:`make_env`).
+
+    - ``reset(key) -> EnvState``: the start posture at rest, the CPG's start drawn from ``key``.
+    - ``step(state, count_work=True) -> EnvState``: :meth:`sensors` -> ``controller.apply`` ->
+      :meth:`physics_step`, one step of ``dt``.
+    - ``sensors(state) -> Sensors``: what the controller reads (theta, dtheta, l, dl, N), each [4].
+    - ``physics_step(state, command, controller_state=None, count_work=True) -> EnvState``: the
+      command's ``hip_torque`` and ``knee_force`` (each [4]) applied over one physics step;
+      ``controller_state`` is stored as the new ``state.cpg`` (None keeps the old one).
+    - ``record(state) -> Recording``: the sample :func:`~quadgait.sim.simulate` records.
+    - ``time(state)``: seconds simulated, ``step x dt``.
+
+    ``count_work`` (a bool, traced or not) adds the step's actuator work to ``state.work``.
+    """
+
+    reset: Callable[[jax.Array], EnvState]
+    step: Callable[..., EnvState]
+    sensors: Callable[[EnvState], Sensors]
+    physics_step: Callable[..., EnvState]
+    record: Callable[[EnvState], Recording]
+    time: Callable[[EnvState], jax.Array]
+    controller: Controller  # the controller that ``step`` applies (quadgait.controller)
+    model: Any  # the mjx.Model stepped (the config's solver options applied)
+    dt: float  # seconds per step
+
+
+def _zero_tangent(x: Any) -> Any:
+    if jnp.issubdtype(x.dtype, jnp.inexact):
+        return jnp.zeros_like(x)
+    return np.zeros(np.shape(x), jax.dtypes.float0)
+
+
+def _physics(model: Any) -> Callable[[Any], Any]:
+    """``mjx.step(model, d)``, reverse-mode differentiable with respect to ``d``.
+
+    The constraint solver's ``jax.lax.while_loop`` has a forward-mode (JVP) rule but no
+    transpose, so ``jax.grad`` through ``mjx.step`` fails. Here the backward pass pushes the
+    unit tangents of the fields the step integrates from (qpos, qvel, act, ctrl,
+    qacc_warmstart; ``nq + 2 nv + na + nu`` directions, vmapped) through ``jax.jvp`` and
+    contracts them with the output cotangent: the exact derivative of the steps the solver
+    took. The forward pass is ``mjx.step`` itself (the same numbers). Cotangents of the
+    other fields of ``d`` are zero (the step recomputes them). The model is closed over:
+    differentiating with respect to it raises JAX's error on closed-over values.
+    """
+    fields = tuple(k for k in _INTEGRATED if k != "time")
+
+    def run(d: Any) -> Any:
+        return mjx.step(model, d)
+
+    @jax.custom_vjp
+    def physics(d: Any) -> Any:
+        return run(d)
+
+    def forward(d: Any) -> tuple[Any, Any]:
+        return run(d), d
+
+    def backward(d: Any, cotangent: Any) -> tuple[Any]:
+        leaves = [getattr(d, k) for k in fields]
+        sizes = [int(np.size(x)) for x in leaves]
+        zero = jax.tree_util.tree_map(_zero_tangent, d)
+        out_leaves = jax.tree_util.tree_leaves(cotangent)
+
+        def along(direction: jax.Array) -> jax.Array:
+            parts = jnp.split(direction, np.cumsum(sizes)[:-1])
+            tangent = zero.replace(
+                **{k: p.reshape(np.shape(x)).astype(x.dtype) for k, p, x in zip(fields, parts, leaves)}
+            )
+            _, out = jax.jvp(run, (d,), (tangent,))
+            return sum(
+                jnp.vdot(t, c)
+                for t, c in zip(jax.tree_util.tree_leaves(out), out_leaves)
+                if jnp.issubdtype(t.dtype, jnp.inexact)
+            )
+
+        dtype = leaves[0].dtype
+        flat = jax.vmap(along)(jnp.eye(sum(sizes), dtype=dtype))  # [n]: d(cotangent . out)/d(input_k)
+        parts = jnp.split(flat, np.cumsum(sizes)[:-1])
+        grad = zero.replace(**{k: p.reshape(np.shape(x)).astype(x.dtype) for k, p, x in zip(fields, parts, leaves)})
+        return (grad,)
+
+    physics.defvjp(forward, backward)
+    return physics
+
+
+def make_env(
+    params: Params = TABLE1,
+    body: Body | None = None,
+    config: SimConfig = SimConfig(),
+    *,
+    model: Any = None,
+    home_qpos: Any = None,
+) -> Env:
+    """The :class:`Env` of one parameter set (Table 1 fields as scalars, concrete or traced) on ``body``.
+
+    ``config`` supplies what a step needs (``dt``, ``start``, ``load_signal``, the solver
+    options, ``fall_height`` / ``fall_tilt``, ``cpg_integrator`` / ``cpg_substeps``,
+    ``swing_rule``, ``record_qpos``); its duration and recording settings are
+    :func:`~quadgait.sim.simulate`'s and unused here. ``model`` (an ``mjx.Model`` of
+    ``body``'s structure, e.g. a body variant's, :meth:`quadgait.body.BodyBatch.model`)
+    replaces ``body.mjx_model``; ``home_qpos`` [nq] replaces the start posture. The
+    config's solver options are applied to the model either way.
+
+    Everything here is traceable: ``jax.vmap(lambda p, k: make_env(p).reset(k))`` batches
+    over parameter sets (fields [B]) and keys.
+    """
+    body = body if body is not None else default_body()
+    config = config.validate(body)
+    model = _configured_model(body, config, body.mjx_model if model is None else model)
+    home = jnp.asarray(body.home_qpos if home_qpos is None else home_qpos).astype(jnp.float32)
+    dt = config.timestep(body)
+    controller = make_controller(
+        params, start=config.start, integrator=config.cpg_integrator, substeps=config.cpg_substeps,
+        swing_rule=config.swing_rule,
+    )
+    physics = _physics(model)
+    body.contact_layout()  # static efc rows (MuJoCo C), read outside any trace
+    # Static joint and actuator addresses: slices, not gathers/scatters, in the traced step.
+    hip_q, knee_q = _picker(body.hip_qpos), _picker(body.knee_qpos)
+    hip_v, knee_v = _picker(body.hip_dof), _picker(body.knee_dof)
+    knee_a = _picker(body.knee_actuator)
+    controls = _placer(body.hip_actuator, body.knee_actuator, body.mj_model.nu)
+    cos_tilt = math.cos(config.fall_tilt)
+    box = trunk_box(body)
+
+    def reset(key: jax.Array) -> EnvState:
+        # No mjx.forward here (it would be traced a second time): the first control
+        # update reads zero loads, as in the start posture the feet touch with no force.
+        d0 = mjx.make_data(model).replace(qpos=home)
+        return EnvState(
+            d0,
+            controller.init(key),  # Eqs. (1)-(7)'s start: random (from key) or a trot
+            jnp.int32(0),
+            jnp.int32(-1),
+            jnp.int32(-1),
+            jnp.float32(0.0),
+            jnp.zeros(4, jnp.float32),
+            jnp.zeros(4, jnp.float32),
+        )
+
+    def sensors(state: EnvState) -> Sensors:
+        d = state.data
+        return Sensors(hip_q(d.qpos), hip_v(d.qvel), knee_q(d.qpos), knee_v(d.qvel), state.load)
+
+    def sense(d: Any) -> tuple[jax.Array, jax.Array, jax.Array]:
+        """(foot normal forces [4], load signal [4], trunk on the floor) of a stepped state."""
+        feet, trunk_load = foot_loads(body, d)
+        load = jnp.maximum(knee_a(d.actuator_force), 0.0) if config.load_signal == "knee_axial" else feet
+        on_floor = trunk_load > CONTACT_FORCE_MIN  # 0 unless the model has a trunk-floor pair
+        return feet, load, on_floor
+
+    def physics_step(
+        state: EnvState, command: Command, controller_state: Any = None, count_work: Any = True
+    ) -> EnvState:
+        d = state.data
+        c = state.cpg if controller_state is None else controller_state
+        tau, force = command.hip_torque, command.knee_force
+        dtheta, dlength = hip_v(d.qvel), knee_v(d.qvel)
+        ctrl = controls(tau, force).astype(d.ctrl.dtype)
+        d_next = physics(d.replace(ctrl=ctrl))
+        n = state.step + 1
+        feet, load, trunk_on_floor = sense(d_next)  # read once: this step's fall check, the next step's feedback
+
+        finite = (
+            jnp.all(jnp.isfinite(d_next.qpos))
+            & jnp.all(jnp.isfinite(d_next.qvel))
+            & jnp.all(jnp.abs(d_next.qvel) < DIVERGED_SPEED)
+            & jnp.all(jnp.stack([jnp.all(jnp.isfinite(x)) for x in jax.tree_util.tree_leaves(c)]))
+            & jnp.all(jnp.isfinite(load))
+        )
+        # A diverged set is frozen at its last finite state (faults stay local). Only what
+        # mjx.step integrates is held back; it recomputes every other field from that.
+        # (Selecting the whole mjx.Data instead cost 5 % of the rollout's speed: 54.1k
+        # against 56.9k env-steps/s, B = 256, side by side.)
+        keep = lambda new, old: jnp.where(finite, new, old)  # noqa: E731
+        d_kept = d_next.replace(**{k: keep(getattr(d_next, k), getattr(d, k)) for k in _INTEGRATED})
+        c_kept, feet, load, trunk_on_floor = jax.tree_util.tree_map(
+            keep, (c, feet, load, trunk_on_floor), (state.cpg, state.feet, state.load, jnp.zeros((), bool))
+        )
+        up = trunk_up_row(d_kept.qpos[3:7])  # world z of the trunk's axes; [2]: the tilt's cosine
+        if box is not None:  # the box's lowest corner at or below the floor plane (z = 0), after the step
+            trunk_on_floor = trunk_on_floor | (lowest_corner(d_kept.qpos[2], up, *box) <= 0.0)
+        fallen = (d_kept.qpos[2] < config.fall_height) | (up[2] < cos_tilt) | trunk_on_floor
+        fell_time = jnp.where(fallen & (state.fell_time < 0), n, state.fell_time)  # step index, -1: not yet
+        diverged_time = jnp.where(~finite & (state.diverged_time < 0), n, state.diverged_time)
+        power = jnp.sum(jnp.abs(tau * dtheta)) + jnp.sum(jnp.abs(force * dlength))  # W, both directions
+        work = state.work + jnp.where(count_work & finite, power * dt, 0.0)
+        return EnvState(d_kept, c_kept, n, fell_time, diverged_time, work, feet, load)
+
+    def step(state: EnvState, count_work: Any = True) -> EnvState:
+        c, command = controller.apply(state.cpg, sensors(state), dt)  # Eqs. (1)-(10), feed2
+        return physics_step(state, command, c, count_work)
+
+    def record(state: EnvState) -> Recording:
+        d = state.data
+        return Recording(
+            contact=state.feet > CONTACT_FORCE_MIN,
+            swing=cpg.in_swing(state.cpg, rule=config.swing_rule),
+            load=state.load,
+            trunk_pos=d.qpos[0:3],
+            trunk_quat=d.qpos[3:7],
+            hip_angle=hip_q(d.qpos),
+            qpos=d.qpos if config.record_qpos else jnp.zeros((0,), d.qpos.dtype),
+        )
+
+    def time(state: EnvState) -> jax.Array:
+        return state.step * jnp.float32(dt)
+
+    return Env(reset, step, sensors, physics_step, record, time, controller, model, dt)
+
+
+# --- observations: pure functions of an EnvState (any leading batch axes) ------------------
+
+
+def trunk_position(state: EnvState) -> jax.Array:
+    """World position of the trunk centre (the free joint's qpos[0:3]), m, [..., 3]."""
+    return state.data.qpos[..., 0:3]
+
+
+def trunk_quaternion(state: EnvState) -> jax.Array:
+    """Trunk orientation, MuJoCo quaternion (w, x, y, z), [..., 4]."""
+    return state.data.qpos[..., 3:7]
+
+
+def trunk_velocity(state: EnvState) -> jax.Array:
+    """World linear velocity of the trunk centre (the free joint's qvel[0:3]), m/s, [..., 3]."""
+    return state.data.qvel[..., 0:3]
+
+
+def foot_forces(state: EnvState) -> jax.Array:
+    """Normal force on each foot after the last step (:func:`quadgait.sim.foot_loads`), N, [..., 4]."""
+    return state.feet
+
+
+def contacts(state: EnvState) -> jax.Array:
+    """Which feet touch the floor: normal force above :data:`~quadgait.sim.CONTACT_FORCE_MIN`, bool [..., 4]."""
+    return state.feet > CONTACT_FORCE_MIN
+
+
+def loads(state: EnvState) -> jax.Array:
+    """The load signal N_i that the next step feeds back (feed2, docs/model.md, reading 5), N, [..., 4]."""
+    return state.load
+
+
+def cpg_state(state: EnvState) -> cpg.CPGState:
+    """The CPG's inner states and fatigues (u_e, u_f, v_e, v_f; Eqs. 1-7), each [..., 4]."""
+    return state.cpg
+
+
+def fell(state: EnvState) -> jax.Array:
+    """Whether the trunk has dropped below ``fall_height``, tilted past ``fall_tilt`` or touched the floor."""
+    return state.fell_time >= 0
+
+
+def diverged(state: EnvState) -> jax.Array:
+    """Whether the state went non-finite (or too fast); it is then frozen at its last finite state."""
+    return state.diverged_time >= 0
