@@ -207,6 +207,148 @@ def sweep(axis_texts, assignments, params_file, sweep_file, out_dir, overwrite, 
         _print_ranking(table, spec, objective, gait_source)
 
 
+@cli.command()
+@click.option("--speed", "speed_text", metavar="LO:HI|V",
+              help="Speed command range of the ramp in m/s (up from LO to HI, then back), or one speed.")
+@click.option("--ramp-time", type=float, default=40.0, show_default=True, help="Seconds of each ramp (up, down).")
+@click.option("--hold", type=float, default=5.0, show_default=True,
+              help="Seconds held at the start, at the top and at the end.")
+@click.option("--profile", "profile_text", metavar="T:V,T:V,...",
+              help="An explicit speed profile instead: knots of time (s) and command (m/s), linear between.")
+@click.option("--ramp", "param_ramps", multiple=True, metavar="NAME=A:B",
+              help="Also ramp a model parameter: A at the low end, B at the high end (e.g. k2=0:0.16). Repeatable.")
+@click.option("--axis", "axis_texts", multiple=True, metavar="NAME=LO:HI:N|V1,V2,...",
+              help="One ramp per value: any model or body parameter, or ramp_time, hold, speed_low, speed_high.")
+@click.option("--set", "assignments", multiple=True, metavar="NAME=VALUE", help="A fixed override. Repeatable.")
+@click.option("--params", "params_file", metavar="FILE.toml", help="Fixed overrides from a parameter file.")
+@click.option("--replicates", type=int, default=1, show_default=True, help="CPG starts per ramp.")
+@click.option("--seed", type=int, default=0, show_default=True, help="Seed of the CPG starts.")
+@click.option("--window-length", type=float, default=None, help="Analysis window in s [2.0].")
+@click.option("--hop", type=float, default=None, help="Seconds between analysis windows [0.5].")
+@click.option("--persist", type=int, default=None, help="Windows a new gait must hold to count as a transition [3].")
+@click.option("--start", type=click.Choice(START_CHOICES), default="random", show_default=True, help="CPG start state.")
+@click.option("--load-signal", type=click.Choice(LOAD_SIGNAL_CHOICES), default="foot_normal", show_default=True,
+              help="Load fed back to the flexor.")
+@click.option("--swing-rule", type=click.Choice(SWING_RULE_CHOICES), default="flexor_over_extensor",
+              show_default=True, help=SWING_RULE_HELP)
+@click.option("--engine", type=click.Choice(ENGINE_CHOICES), default="mjx", show_default=True, help=ENGINE_HELP)
+@click.option("--schedule", metavar="FILE.toml", help="Speed schedule [the bundled speed_schedule.toml].")
+@click.option("--model", "model_file", metavar="FILE.xml", help="MJCF model [bundled].")
+@click.option("--chunk", type=int, default=None, help="Ramps per batch [8].")
+@click.option("--out", "out_dir", required=True, metavar="DIR", help="Output directory.")
+@click.option("--overwrite", is_flag=True, help="Replace a different ramp in --out.")
+@click.option("--json", "as_json", is_flag=True, help="Print the transitions as JSON lines.")
+@click.option("--no-plot", is_flag=True, help="Do not draw the ribbon figure.")
+@click.option("--quiet", is_flag=True, help="No progress bar.")
+def ramp(speed_text, ramp_time, hold, profile_text, param_ramps, axis_texts, assignments, params_file, replicates,
+         seed, window_length, hop, persist, start, load_signal, swing_rule, engine, schedule, model_file, chunk,
+         out_dir, overwrite, as_json, no_plot, quiet) -> None:
+    """Speed ramps up and down: the gaits a ramping model goes through and where they change (hysteresis)."""
+    from quadgait import ramp as rp
+    from quadgait import sweep as sw
+    from quadgait import windows as win
+    from quadgait.params import resolve_name
+
+    knots: tuple[tuple[float, float], ...] = ()
+    if profile_text:
+        if speed_text:
+            raise QuadgaitError("give --speed or --profile, not both")
+        knots = tuple(_pair(k, "--profile knot", "T:V") for k in profile_text.split(",") if k.strip())
+        low = high = 0.0
+    elif speed_text:
+        low, high = _pair(speed_text, "--speed", "LO:HI") if ":" in speed_text else (_float(speed_text, "--speed"),) * 2
+    else:
+        raise QuadgaitError("--speed LO:HI (or --profile) is required")
+    ramps = []
+    for text in param_ramps:
+        name, sep, rng = text.partition("=")
+        if not sep:
+            raise QuadgaitError(f"--ramp {text!r}: expected NAME=A:B")
+        a, b = _pair(rng, f"--ramp {name}", "A:B")
+        ramps.append((resolve_name(name.strip()), a, b))
+    settings = rp.RampSettings(
+        speed_low=low, speed_high=high, ramp_time=ramp_time, hold=hold, knots=knots, param_ramps=tuple(ramps),
+        window=win.WINDOW_S if window_length is None else window_length, hop=win.HOP_S if hop is None else hop,
+        persist=win.PERSIST if persist is None else persist,
+    )
+    model_over, body_over = _cli_values(assignments, params_file)
+    fixed_ramped = sorted(set(model_over) & {r[0] for r in ramps})
+    if fixed_ramped:
+        raise QuadgaitError(f"{fixed_ramped[0]} is ramped by --ramp; do not also --set it")
+    spec = rp.ramp_spec(
+        settings, axes=tuple(sw.parse_axis(t) for t in axis_texts), overrides=tuple(sorted(model_over.items())),
+        body_overrides=tuple(sorted(body_over.items())), replicates=replicates, seed=seed, start=start,
+        load_signal=load_signal, swing_rule=swing_rule, engine=engine, schedule=schedule, model=model_file,
+        chunk=chunk,
+    )
+    _run_ramp_cli(spec, Path(out_dir), overwrite=overwrite, plot=not no_plot, quiet=quiet, as_json=as_json)
+
+
+def _float(text: str, what: str) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        raise QuadgaitError(f"{what}: {text!r} is not a number") from None
+
+
+def _pair(text: str, what: str, form: str) -> tuple[float, float]:
+    parts = text.strip().split(":")
+    if len(parts) != 2:
+        raise QuadgaitError(f"{what} {text!r}: expected {form}")
+    return _float(parts[0], what), _float(parts[1], what)
+
+
+def _run_ramp_cli(spec, out: Path, *, overwrite: bool, plot: bool, quiet: bool, as_json: bool) -> None:
+    """Run a ramp sweep with a progress bar; print its transitions and the hysteresis."""
+    from tqdm import tqdm
+
+    from quadgait import ramp as rp
+    from quadgait.cache import enable_compilation_cache
+
+    enable_compilation_cache()
+    bar: dict[str, Any] = {}
+
+    def on_start(total: int, done: int) -> None:
+        if done:
+            click.echo(f"resuming: {done} of {total} ramps already in {out}", err=True)
+        bar["bar"] = tqdm(total=total, initial=done, unit="ramp", disable=quiet, file=sys.stderr,
+                          dynamic_ncols=True, desc="ramp")
+
+    try:
+        report, windows, table = rp.run_ramp(spec, out, overwrite=overwrite, on_start=on_start,
+                                             progress=lambda n: bar["bar"].update(n), plot=plot)
+    except KeyboardInterrupt:
+        if "bar" in bar:
+            bar["bar"].close()
+        click.echo(f"quadgait: interrupted; finished chunks are saved in {out}: rerun the same command to resume",
+                   err=True)
+        sys.exit(130)
+    bar["bar"].close()
+    if as_json:
+        for row in table.to_dict(orient="records"):
+            click.echo(json.dumps({k: (v.item() if hasattr(v, "item") else v) for k, v in row.items()}))
+        return
+    click.echo(f"ramp: {report.n_sets} ramp(s) of {spec.duration:g} s, {len(windows)} windows of "
+               f"{spec.ramp.window:g} s every {spec.ramp.hop:g} s, in {report.wall_s:.1f} s "
+               f"({report.chunks_run} chunk(s) run, {report.chunks_skipped} resumed)")
+    click.echo(f"transitions (a gait held for {spec.ramp.persist} windows; walks are one family, leads ignored):")
+    axes = [a.column for a in spec.axes]
+    for set_id, g in windows.groupby("set_id", sort=True):
+        first = g.iloc[0]
+        label = ", ".join([f"{c}={first[c]:.4g}" for c in axes] + [f"replicate {int(first['replicate'])}"])
+        mine = table[table["set_id"] == set_id]
+        fell = first["leg_reached"] != "complete"
+        text = "; ".join(f"{r['direction']} {r['from']}->{r['to']} at {r['time']:.1f} s, command "
+                         f"{r['speed_command']:.2f} m/s, measured {r['speed_mps']:.2f}" for _, r in mine.iterrows())
+        end = f" (fell on the way {first['leg_reached']})" if fell else ""
+        click.echo(f"  set {set_id} ({label}): {text or 'no transition'}{end}")
+    for line in rp.hysteresis_lines(table):
+        click.echo(line)
+    click.echo(f"windows: {out} (pandas.read_parquet('{out}')); transitions: {out / rp.TRANSITIONS}")
+    if plot:
+        click.echo(f"plot: {out / '_plots' / 'ramp.png'}")
+
+
 def _print_ranking(table, spec, objective: str, gait_source: str, top: int = 5) -> None:
     """The sets of a finished sweep's table with the lowest score of a search objective."""
     from quadgait import search as se

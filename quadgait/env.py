@@ -37,6 +37,7 @@ until the tolerance), which reverse mode cannot transpose. The physics call is t
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable
 from typing import Any, NamedTuple
@@ -126,17 +127,19 @@ def _zero_tangent(x: Any) -> Any:
     return np.zeros(np.shape(x), jax.dtypes.float0)
 
 
-def _physics(model: Any) -> Callable[[Any], Any]:
-    """``mjx.step(model, d)``, reverse-mode differentiable with respect to ``d``.
+def _differentiable_physics(model: Any) -> Callable[[Any], Any]:
+    """``mjx.step(model, d)`` that reverse mode (``jax.grad``) can differentiate with respect to ``d``.
 
-    The constraint solver's ``jax.lax.while_loop`` has a forward-mode (JVP) rule but no
-    transpose, so ``jax.grad`` through ``mjx.step`` fails. Here the backward pass pushes the
-    unit tangents of the fields the step integrates from (qpos, qvel, act, ctrl,
-    qacc_warmstart; ``nq + 2 nv + na + nu`` directions, vmapped) through ``jax.jvp`` and
-    contracts them with the output cotangent: the exact derivative of the steps the solver
-    took. The forward pass is ``mjx.step`` itself (the same numbers). Cotangents of the
-    other fields of ``d`` are zero (the step recomputes them). The model is closed over:
-    differentiating with respect to it raises JAX's error on closed-over values.
+    MJX's constraint solver iterates in a ``jax.lax.while_loop`` (Newton steps until the
+    tolerance, at most ``opt.iterations``): forward mode differentiates it, reverse mode
+    cannot transpose it. This is a ``jax.custom_vjp`` whose backward pass pushes the unit
+    tangents of the fields a step integrates from (qpos, qvel, act, ctrl, qacc_warmstart;
+    ``nq + 2 nv + na + nu`` directions, vmapped) through ``jax.jvp`` and contracts them with
+    the output's cotangent: the exact derivative of the iterations the solver ran, at about
+    that many JVPs of a step per step. The forward pass is ``mjx.step`` itself. Cotangents
+    of ``d``'s other fields (applied forces, mocap) are zero; the model is closed over, so
+    that differentiating with respect to it raises JAX's error on closed-over values
+    instead of returning zeros.
     """
     fields = tuple(k for k in _INTEGRATED if k != "time")
 
@@ -153,26 +156,24 @@ def _physics(model: Any) -> Callable[[Any], Any]:
     def backward(d: Any, cotangent: Any) -> tuple[Any]:
         leaves = [getattr(d, k) for k in fields]
         sizes = [int(np.size(x)) for x in leaves]
+        cuts = np.cumsum(sizes)[:-1]
         zero = jax.tree_util.tree_map(_zero_tangent, d)
-        out_leaves = jax.tree_util.tree_leaves(cotangent)
+        out_cotangents = jax.tree_util.tree_leaves(cotangent)
 
-        def along(direction: jax.Array) -> jax.Array:
-            parts = jnp.split(direction, np.cumsum(sizes)[:-1])
-            tangent = zero.replace(
-                **{k: p.reshape(np.shape(x)).astype(x.dtype) for k, p, x in zip(fields, parts, leaves)}
-            )
-            _, out = jax.jvp(run, (d,), (tangent,))
+        def into_fields(flat: jax.Array) -> Any:
+            parts = jnp.split(flat, cuts)
+            return zero.replace(**{k: p.reshape(np.shape(x)).astype(x.dtype) for k, p, x in zip(fields, parts, leaves)})
+
+        def along(direction: jax.Array) -> jax.Array:  # cotangent . (d out / d input) . direction
+            _, out = jax.jvp(run, (d,), (into_fields(direction),))
             return sum(
                 jnp.vdot(t, c)
-                for t, c in zip(jax.tree_util.tree_leaves(out), out_leaves)
+                for t, c in zip(jax.tree_util.tree_leaves(out), out_cotangents)
                 if jnp.issubdtype(t.dtype, jnp.inexact)
             )
 
-        dtype = leaves[0].dtype
-        flat = jax.vmap(along)(jnp.eye(sum(sizes), dtype=dtype))  # [n]: d(cotangent . out)/d(input_k)
-        parts = jnp.split(flat, np.cumsum(sizes)[:-1])
-        grad = zero.replace(**{k: p.reshape(np.shape(x)).astype(x.dtype) for k, p, x in zip(fields, parts, leaves)})
-        return (grad,)
+        basis = jnp.eye(sum(sizes), dtype=leaves[0].dtype)
+        return (into_fields(jax.vmap(along)(basis)),)
 
     physics.defvjp(forward, backward)
     return physics
@@ -185,6 +186,7 @@ def make_env(
     *,
     model: Any = None,
     home_qpos: Any = None,
+    differentiable: bool = False,
 ) -> Env:
     """The :class:`Env` of one parameter set (Table 1 fields as scalars, concrete or traced) on ``body``.
 
@@ -208,7 +210,7 @@ def make_env(
         params, start=config.start, integrator=config.cpg_integrator, substeps=config.cpg_substeps,
         swing_rule=config.swing_rule,
     )
-    physics = _physics(model)
+    physics = _differentiable_physics(model) if differentiable else functools.partial(mjx.step, model)
     body.contact_layout()  # static efc rows (MuJoCo C), read outside any trace
     # Static joint and actuator addresses: slices, not gathers/scatters, in the traced step.
     hip_q, knee_q = _picker(body.hip_qpos), _picker(body.knee_qpos)

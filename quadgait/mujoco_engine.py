@@ -27,6 +27,7 @@ part's sets at once in NumPy, float64.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import functools
 import math
 from concurrent.futures import ThreadPoolExecutor
@@ -43,6 +44,7 @@ from quadgait.body import Body, variant_model
 from quadgait.controller import Sensors, make_controller, per_set
 from quadgait.errors import BodyError, ConfigError
 from quadgait.params import Params
+from quadgait.profile import Profile, values_at
 
 __all__ = ["engine_model", "run", "FOOT_SITE_SCALE", "SENSORS"]
 
@@ -161,11 +163,14 @@ def _cores() -> int:
 
 
 def run(body: Body, config: Any, params: Params, seeds: np.ndarray, body_values: dict[str, np.ndarray],
-        home: np.ndarray, threads: int | None = None) -> tuple[Any, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        home: np.ndarray, threads: int | None = None,
+        profile: Profile | None = None) -> tuple[Any, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Roll out B sets; returns ``(Recording [B, S, ...], fell_step, diverged_step, work, mass)`` like the MJX engine.
 
     ``params`` fields are [B]; ``seeds`` [B]; ``body_values`` name -> [B] (empty: the body
     itself); ``home`` [B, nq] start postures. Steps are int (-1: did not happen).
+    ``profile`` (:class:`quadgait.profile.Profile`, [B, K]): parameters that vary over time,
+    evaluated before every control update; None: constant parameters, the loop unchanged.
 
     The batch is split into one contiguous part per thread (``threads``, default the
     usable cores); each thread runs its part's whole closed loop, stepping the physics
@@ -186,7 +191,8 @@ def run(body: Body, config: Any, params: Params, seeds: np.ndarray, body_values:
 
     def one(part: slice):
         sub = type(fields)(**{f: getattr(fields, f)[part] for f in vars(fields)})
-        return _run_part(body, config, sub, cpg.CPGState(*(x[part] for x in c0)), models[part], state[part])
+        own = None if profile is None else Profile(profile.times[part], {k: v[part] for k, v in profile.values.items()})
+        return _run_part(body, config, sub, cpg.CPGState(*(x[part] for x in c0)), models[part], state[part], own)
 
     if n == 1:
         results = [one(parts[0])]
@@ -200,7 +206,7 @@ def run(body: Body, config: Any, params: Params, seeds: np.ndarray, body_values:
 
 
 def _run_part(body: Body, config: Any, params: Params, c: cpg.CPGState, models: list[mujoco.MjModel],
-              state: np.ndarray) -> tuple[Any, np.ndarray, np.ndarray, np.ndarray]:
+              state: np.ndarray, profile: Profile | None = None) -> tuple[Any, np.ndarray, np.ndarray, np.ndarray]:
     """The closed loop of one part of the batch on the calling thread (see :func:`run`)."""
     from quadgait.sim import (
         CONTACT_FORCE_MIN,
@@ -226,8 +232,9 @@ def _run_part(body: Body, config: Any, params: Params, c: cpg.CPGState, models: 
     sensordata = np.zeros((size, m0.nsensordata))
     ctrl = np.zeros((size, 1, nu))
     warm = np.zeros((size, nv))
-    controller = make_controller(params, start=config.start, integrator=config.cpg_integrator,
-                                 substeps=config.cpg_substeps, swing_rule=config.swing_rule)
+    options = dict(start=config.start, integrator=config.cpg_integrator, substeps=config.cpg_substeps,
+                   swing_rule=config.swing_rule)
+    controller = make_controller(params, **options)
     load = np.zeros((size, 4))  # the first update reads zero loads, as in the MJX engine
     feet = np.zeros((size, 4))
     fell_step = np.full(size, -1, np.int64)
@@ -255,6 +262,10 @@ def _run_part(body: Body, config: Any, params: Params, c: cpg.CPGState, models: 
         for n in range(1, total + 1):
             dtheta, dlength = state[:, hip_v], state[:, knee_v]
             sensors = Sensors(state[:, hip_q], dtheta, state[:, knee_q], dlength, load)
+            if profile is not None:  # the parameters at this update's time (quadgait.profile)
+                now = values_at(profile, (n - 1) * dt)
+                controller = make_controller(dataclasses.replace(
+                    params, **{k: np.repeat(v[:, None], 4, axis=1) for k, v in now.items()}), **options)
             c_new, command = controller.apply(c, sensors, dt)  # Eqs. (1)-(10), feed2
             tau, force = command.hip_torque, command.knee_force
             ctrl[:, 0, hip_a] = tau

@@ -1,4 +1,4 @@
-"""Gait plots: Hildebrand footfall diagrams and per-stride phase plots.
+"""Gait plots: Hildebrand footfall diagrams, per-stride phase plots and the gait ribbons of speed ramps.
 
 Uses ``matplotlib.figure.Figure`` objects directly (no pyplot, no global state), so it
 works headless (Agg) and in parallel. Legs in rows LF, LH, RF, RH, as everywhere.
@@ -155,3 +155,59 @@ def phase_plot(contacts, dt, path=None) -> Figure:
     ax.legend(loc="upper right", fontsize=8, ncol=4)
     _save(fig, path)
     return fig
+
+
+def ramp_ribbons(windows, transitions=None, path=None, max_sets: int = 8, label_columns=None) -> Figure:
+    """Gait ribbons of speed ramps (:mod:`quadgait.ramp`): per set, the gait of each analysis
+    window as a coloured band over time, the speed command and the measured speed, and the
+    transitions (dashed: going up, dotted: coming down) marked with their command speed.
+
+    ``windows``: a ramp sweep's table (one row per window); ``transitions``: its
+    :func:`quadgait.ramp.transition_table`. At most ``max_sets`` sets are drawn, in set order.
+    """
+    from quadgait.ramp import WINDOW_COLUMNS
+
+    ids = sorted(windows["set_id"].unique())[:max_sets]
+    if label_columns is None:  # the set's own values: its axes
+        label_columns = [c for c in windows.columns if c not in WINDOW_COLUMNS and not c.startswith("ramp_")]
+    fig = Figure(figsize=(10.0, 1.7 * max(1, len(ids)) + 0.9), layout="constrained")
+    axes = fig.subplots(max(1, len(ids)), 1, sharex=True, squeeze=False)[:, 0]
+    seen: dict[str, None] = {}
+    for ax, sid in zip(axes, ids):
+        g = windows[windows["set_id"] == sid].sort_values("time")
+        t = g["time"].to_numpy(float)
+        hop = float(np.median(np.diff(t))) if len(t) > 1 else 0.5
+        top = float(np.nanmax([g["speed_command"].max(), np.nanmax(g["speed_mps"].to_numpy(float), initial=0.0)]))
+        top = 1.2 * top if top > 0 else 1.0
+        band = 0.14 * top
+        for name, rows in g.groupby("gait", sort=False):
+            ax.broken_barh([(x - hop / 2, hop) for x in rows["time"]], (-band, band),
+                           facecolors=GAIT_COLORS.get(name, "#000000"), lw=0)
+            seen[name] = None
+        ax.plot(t, g["speed_command"], color="black", lw=1.2, label="command")
+        ax.plot(t, g["speed_mps"], color="#1f77b4", lw=1.0, label="measured")
+        if transitions is not None and len(transitions):
+            for k, (_, r) in enumerate(transitions[transitions["set_id"] == sid].iterrows()):
+                style = "--" if r["direction"] == "up" else ":"
+                ax.axvline(r["time"], color="#555555", ls=style, lw=1.0)
+                y = top * (0.98 - 0.2 * (k % 3))  # staggered, so that close transitions stay readable
+                ax.annotate(f"{r['from']}->{r['to']}\n{r['speed_command']:.2f} m/s", (r["time"], y), fontsize=7,
+                            ha="left", va="top", xytext=(2, 0), textcoords="offset points")
+        first = g.iloc[0]
+        label = "".join(f", {c}={first[c]:.4g}" for c in label_columns if c in g)
+        ax.set_ylabel("m/s", fontsize=8)
+        ax.set_ylim(-band * 1.05, top)
+        ax.set_title(f"set {sid} (replicate {int(first['replicate'])}{label})", fontsize=9, loc="left")
+    axes[0].legend(loc="upper left", fontsize=7, ncol=2)
+    axes[-1].set_xlabel("time (s)")
+    handles = [_patch(GAIT_COLORS.get(n, "#000000")) for n in seen]
+    if handles:
+        fig.legend(handles, list(seen), loc="outside lower center", ncol=min(6, len(seen)), fontsize=8)
+    _save(fig, path)
+    return fig
+
+
+def _patch(color):
+    from matplotlib.patches import Patch
+
+    return Patch(facecolor=color)

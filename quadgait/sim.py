@@ -42,8 +42,7 @@ import numpy as np
 
 from quadgait import cache, cpg, devices
 from quadgait._choices import CPG_STARTS, ENGINES, LOAD_SIGNALS
-from quadgait.body import Body, BodyBatch, default_body, mjx
-from quadgait.controller import Sensors, make_controller
+from quadgait.body import Body, BodyBatch, default_body
 from quadgait.errors import ConfigError, ParameterError
 from quadgait.params import TABLE1, Params, batch_size, broadcast, take
 
@@ -191,17 +190,6 @@ class Recording(NamedTuple):
 
 
 cache.register_export_type(Recording)  # rollout results: saved programs (quadgait.cache.exported)
-
-
-class _State(NamedTuple):
-    data: Any  # mjx.Data
-    cpg: cpg.CPGState
-    step: jax.Array  # int32 steps taken: time = step x dt, exact (no float32 sum)
-    fell_time: jax.Array  # int32 step at which the set fell, -1 until it does
-    diverged_time: jax.Array  # int32 step at which the state went non-finite, -1 until it does
-    work: jax.Array  # actuator work over the recording window, J (sum |tau dtheta| + |F dl|) dt
-    feet: jax.Array  # [4] foot normal forces read after the last step (N)
-    load: jax.Array  # [4] load signal read after the last step: the next step's feed2 input
 
 
 @dataclasses.dataclass(frozen=True)
@@ -369,81 +357,6 @@ def lowest_corner(height: Any, up: tuple, pos: np.ndarray | None, rot: np.ndarra
     return centre - drop
 
 
-def _make_step(body: Body, config: SimConfig, model: Any, params: Params):
-    """The fused step of one env: the controller (feedback, Eqs. 1-10; :mod:`quadgait.controller`) -> mjx.step."""
-    dt = config.timestep(body)
-    controller = make_controller(
-        params, start=config.start, integrator=config.cpg_integrator, substeps=config.cpg_substeps,
-        swing_rule=config.swing_rule,
-    )
-    # Static joint and actuator addresses: slices, not gathers/scatters, in the traced step.
-    hip_q, knee_q = _picker(body.hip_qpos), _picker(body.knee_qpos)
-    hip_v, knee_v = _picker(body.hip_dof), _picker(body.knee_dof)
-    knee_a = _picker(body.knee_actuator)
-    controls = _placer(body.hip_actuator, body.knee_actuator, body.mj_model.nu)
-    cos_tilt = math.cos(config.fall_tilt)
-
-    box = trunk_box(body)
-
-    def sense(d) -> tuple[jax.Array, jax.Array, jax.Array]:
-        """(foot normal forces [4], load signal [4], trunk on the floor) of a stepped state."""
-        feet, trunk_load = foot_loads(body, d)
-        load = jnp.maximum(knee_a(d.actuator_force), 0.0) if config.load_signal == "knee_axial" else feet
-        on_floor = trunk_load > CONTACT_FORCE_MIN  # 0 unless the model has a trunk-floor pair
-        return feet, load, on_floor
-
-    def step(state: _State, in_window: jax.Array) -> _State:
-        d = state.data
-        dtheta, dlength = hip_v(d.qvel), knee_v(d.qvel)
-        sensors = Sensors(hip_q(d.qpos), dtheta, knee_q(d.qpos), dlength, state.load)
-        c, command = controller.apply(state.cpg, sensors, dt)  # Eqs. (1)-(10), feed2
-        tau, force = command.hip_torque, command.knee_force
-        ctrl = controls(tau, force).astype(d.ctrl.dtype)
-        d_next = mjx.step(model, d.replace(ctrl=ctrl))
-        n = state.step + 1
-        feet, load, trunk_on_floor = sense(d_next)  # read once: this step's fall check, the next step's feedback
-
-        finite = (
-            jnp.all(jnp.isfinite(d_next.qpos))
-            & jnp.all(jnp.isfinite(d_next.qvel))
-            & jnp.all(jnp.abs(d_next.qvel) < DIVERGED_SPEED)
-            & jnp.all(jnp.stack([jnp.all(jnp.isfinite(x)) for x in c]))
-            & jnp.all(jnp.isfinite(load))
-        )
-        # A diverged set is frozen at its last finite state (faults stay local). Only what
-        # mjx.step integrates is held back; it recomputes every other field from that.
-        # (Selecting the whole mjx.Data instead cost 5 % of the rollout's speed: 54.1k
-        # against 56.9k env-steps/s, B = 256, side by side.)
-        keep = lambda new, old: jnp.where(finite, new, old)  # noqa: E731
-        d_kept = d_next.replace(**{k: keep(getattr(d_next, k), getattr(d, k)) for k in _INTEGRATED})
-        c_kept, feet, load, trunk_on_floor = jax.tree_util.tree_map(
-            keep, (c, feet, load, trunk_on_floor), (state.cpg, state.feet, state.load, jnp.zeros((), bool))
-        )
-        up = trunk_up_row(d_kept.qpos[3:7])  # world z of the trunk's axes; [2]: the tilt's cosine
-        if box is not None:  # the box's lowest corner at or below the floor plane (z = 0), after the step
-            trunk_on_floor = trunk_on_floor | (lowest_corner(d_kept.qpos[2], up, *box) <= 0.0)
-        fallen = (d_kept.qpos[2] < config.fall_height) | (up[2] < cos_tilt) | trunk_on_floor
-        fell_time = jnp.where(fallen & (state.fell_time < 0), n, state.fell_time)  # step index, -1: not yet
-        diverged_time = jnp.where(~finite & (state.diverged_time < 0), n, state.diverged_time)
-        power = jnp.sum(jnp.abs(tau * dtheta)) + jnp.sum(jnp.abs(force * dlength))  # W, both directions
-        work = state.work + jnp.where(in_window & finite, power * dt, 0.0)
-        return _State(d_kept, c_kept, n, fell_time, diverged_time, work, feet, load)
-
-    def record(state: _State) -> Recording:
-        d = state.data
-        return Recording(
-            contact=state.feet > CONTACT_FORCE_MIN,
-            swing=cpg.in_swing(state.cpg, rule=config.swing_rule),
-            load=state.load,
-            trunk_pos=d.qpos[0:3],
-            trunk_quat=d.qpos[3:7],
-            hip_angle=hip_q(d.qpos),
-            qpos=d.qpos if config.record_qpos else jnp.zeros((0,), d.qpos.dtype),
-        )
-
-    return step, record
-
-
 def make_rollout(body: Body, config: SimConfig, variant_keys: tuple[int, ...] = ()):
     """A jitted ``rollout(params, seeds, variant_leaves, home_qpos) -> (Recording, fell_step, diverged_step, work, mass)``.
 
@@ -461,32 +374,22 @@ def make_rollout(body: Body, config: SimConfig, variant_keys: tuple[int, ...] = 
 
 def _batched_rollout(body: Body, config: SimConfig, variant_keys: tuple[int, ...]):
     """The vmapped (not yet jitted) rollout of :func:`make_rollout`."""
+    from quadgait.env import make_env  # quadgait.env builds on this module
+
     config = config.validate(body)
     pre, every, samples = config.steps(body)
     blocks = pre // every + samples
-    base_model = _configured_model(body, config, body.mjx_model)
-    body.contact_layout()  # static efc rows, read outside the trace
-    flat, treedef = jax.tree_util.tree_flatten(base_model)
+    flat, treedef = jax.tree_util.tree_flatten(body.mjx_model)
 
     def one(params: Params, seed: jax.Array, leaves: dict[int, jax.Array], home: jax.Array):
         model_flat = list(flat)
         for i in variant_keys:
             model_flat[i] = leaves[i]
         model = jax.tree_util.tree_unflatten(treedef, model_flat)
-        step, record = _make_step(body, config, model, params)
-        # No mjx.forward here (it would be traced a second time): the first control
-        # update reads zero loads, as in the start posture the feet touch with no force.
-        d0 = mjx.make_data(model).replace(qpos=home.astype(jnp.float32))
-        state = _State(
-            d0,
-            cpg.initial_state(jax.random.key(seed), config.start),
-            jnp.int32(0),
-            jnp.int32(-1),
-            jnp.int32(-1),
-            jnp.float32(0.0),
-            jnp.zeros(4, jnp.float32),
-            jnp.zeros(4, jnp.float32),
-        )
+        # The env's step is the fused step (controller -> mjx.step, quadgait.env.make_env),
+        # with the config's solver options applied to the variant's model.
+        env = make_env(params, body, config, model=model, home_qpos=home)
+        state = env.reset(jax.random.key(seed))
 
         # One loop over blocks of `every` steps, recording after each block into a
         # buffer that holds only the final `samples` blocks: the fused step is traced
@@ -494,20 +397,22 @@ def _batched_rollout(body: Body, config: SimConfig, variant_keys: tuple[int, ...
         # which the window's first block then overwrites: no branch in the loop (a
         # lax.cond here cost 11 % of the rollout's speed, B = 256, side by side).
         buffer = jax.tree_util.tree_map(
-            lambda x: jnp.zeros((samples,) + x.shape, x.dtype), jax.eval_shape(record, state)
+            lambda x: jnp.zeros((samples,) + x.shape, x.dtype), jax.eval_shape(env.record, state)
         )
 
         def block(carry, i):
             s, buf = carry
             j = i - (blocks - samples)  # the sample index; < 0 before the window
             # Work from the first sample on (j >= 1): the interval of the distance it is divided by.
-            s = jax.lax.fori_loop(0, every, lambda _, x: step(x, j >= 1), s)
+            s = jax.lax.fori_loop(0, every, lambda _, x: env.step(x, j >= 1), s)
             slot = jnp.maximum(j, 0)
-            buf = jax.tree_util.tree_map(lambda bb, r: jax.lax.dynamic_update_index_in_dim(bb, r, slot, 0), buf, record(s))
+            buf = jax.tree_util.tree_map(
+                lambda bb, r: jax.lax.dynamic_update_index_in_dim(bb, r, slot, 0), buf, env.record(s)
+            )
             return (s, buf), None
 
         (state, rec), _ = jax.lax.scan(block, (state, buffer), jnp.arange(blocks))
-        mass = jnp.sum(model.body_mass)
+        mass = jnp.sum(env.model.body_mass)
         return rec, state.fell_time, state.diverged_time, state.work, mass
 
     return jax.vmap(one)
@@ -628,6 +533,7 @@ def simulate(
     body: Body | BodyBatch | None = None,
     config: SimConfig = SimConfig(),
     validate: bool = True,
+    profile: Any = None,
 ) -> Rollout:
     """Run B parameter sets (fields scalar or [B]) in one batched call of ``config.engine``.
 
@@ -637,6 +543,11 @@ def simulate(
     size B or 1. ``validate=False`` skips the parameter check (for fault-isolation
     tests: a NaN set is then flagged ``diverged``) and the PD stability check
     (:func:`check_pd_stability`).
+
+    ``profile`` (:class:`quadgait.profile.Profile`, times and values [B, K]): model parameters
+    that vary over time, evaluated before every control update (:mod:`quadgait.ramp`). Its
+    parameters' constant values are ignored. A profile whose values do not change in time is
+    folded into the constant parameters: the constant path, bit for bit.
     """
     body = body if body is not None else default_body()
     variants = body if isinstance(body, BodyBatch) else None
@@ -661,6 +572,10 @@ def simulate(
             raise ParameterError(f"batch sizes disagree ({shown}): each must be 1 or the same B")
     p = broadcast(params if (batch_size(params) or 1) == size else take(params, 0), size)
     seed_arr = np.broadcast_to(seed_arr, (size,)).astype(np.uint32)
+    if profile is not None:
+        from quadgait.profile import fold_constant, validate_profile
+
+        p, profile = fold_constant(p, validate_profile(profile, size))
 
     if variants is not None:
         keys = tuple(sorted(variants.leaves))
@@ -674,11 +589,19 @@ def simulate(
 
     if validate:
         check_pd_stability(p, base, config, body_values)
+        if profile is not None:  # the gains at every knot
+            from quadgait.profile import at_knots
+
+            check_pd_stability(at_knots(p, profile), base, config,
+                               {k: np.repeat(v, profile.times.shape[1]) for k, v in body_values.items()})
     start = time.perf_counter()
     if config.engine == "mujoco":
         from quadgait import mujoco_engine
 
-        rec, fell_step, div_step, work, mass = mujoco_engine.run(base, config, p, seed_arr, body_values, home)
+        rec, fell_step, div_step, work, mass = mujoco_engine.run(base, config, p, seed_arr, body_values, home,
+                                                                 profile=profile)
+    elif profile is not None:
+        raise ConfigError("a time-varying profile runs on the MuJoCo C engine only so far (engine='mujoco')")
     else:
         runner = _compiled(base, config, keys)
         args = (p, seed_arr, leaves, np.asarray(home, np.float32))

@@ -88,7 +88,7 @@ class Axis:
     """
 
     column: str  # model field name or body parameter name
-    kind: str  # "model", "body" or "command" (the speed command of the speed schedule)
+    kind: str  # "model", "body", "command" (the speed command of the speed schedule) or "ramp" (quadgait.ramp)
     values: tuple[float, ...] | None  # None: a range without a count (sampling only)
     low: float
     high: float
@@ -114,10 +114,15 @@ class Axis:
 SPEED_AXIS_NAMES = ("speed", "speed_command")
 
 
+RAMP_AXIS_NAMES = ("ramp_time", "hold", "speed_low", "speed_high")  # quadgait.ramp.RAMP_AXES
+
+
 def _column(name: str) -> tuple[str, str]:
     key = name.strip()
     if key in SPEED_AXIS_NAMES:
         return "speed_command", "command"
+    if key in RAMP_AXIS_NAMES:
+        return key, "ramp"
     if key in BODY_PARAMETERS:
         return key, "body"
     try:
@@ -207,6 +212,7 @@ class SweepSpec:
     chunk: int | None = None  # sets per batch; None: chosen from the number of sets
     model: str | None = None  # MJCF path; None: the bundled body
     schedule: str | None = None  # speed schedule TOML for a speed axis; None: the bundled one
+    ramp: Any = None  # quadgait.ramp.RampSettings: every set is a ramp, its table one row per window
 
     def config(self) -> SimConfig:
         return SimConfig(
@@ -229,10 +235,12 @@ class SweepSpec:
         return load_schedule(self.schedule) if self.schedule else default_schedule()
 
     def uses_schedule(self) -> bool:
-        return any(a.kind == "command" for a in self.axes)
+        return self.ramp is not None or any(a.kind == "command" for a in self.axes)
 
     def to_json(self) -> dict[str, Any]:
         d = dataclasses.asdict(self)
+        if self.ramp is None:
+            del d["ramp"]  # a plain sweep's settings (and hash) as before ramps existed
         d["axes"] = [a.to_json() for a in self.axes]
         d["overrides"] = dict(self.overrides)
         d["body_overrides"] = dict(self.body_overrides)
@@ -277,7 +285,7 @@ def n_sets(spec: SweepSpec) -> int:
 
 def validate_spec(spec: SweepSpec) -> SweepSpec:
     """Refuse a bad spec with one clear message; returns the resolved spec."""
-    if not spec.axes:
+    if not spec.axes and spec.ramp is None:  # (a ramp alone, with its replicates, is a sweep)
         raise SweepError("a sweep needs at least one --axis")
     columns = [a.column for a in spec.axes]
     if len(set(columns)) != len(columns):
@@ -286,6 +294,11 @@ def validate_spec(spec: SweepSpec) -> SweepSpec:
     both = fixed & set(columns)
     if both:
         raise SweepError(f"{sorted(both)[0]} is both an axis and a fixed --set value")
+    kinds = {a.kind for a in spec.axes}
+    if spec.ramp is None and "ramp" in kinds:
+        raise SweepError(f"{next(a.column for a in spec.axes if a.kind == 'ramp')} is an axis of a ramp (quadgait ramp)")
+    if spec.ramp is not None and "command" in kinds:
+        raise SweepError("a ramp sets the speed command itself; give its range with --speed, not a speed axis")
     if spec.uses_schedule():
         from quadgait.schedule import SPEED_PARAMETERS
 
@@ -397,7 +410,7 @@ def _chunk_inputs(spec: SweepSpec, sets, body: Body) -> tuple[Params, np.ndarray
 def _model_columns(spec: SweepSpec, sets) -> dict[str, np.ndarray]:
     """Model parameter values of the sets: swept ones, and the seven from the speed schedule."""
     cols = {a.column: sets[a.column].to_numpy() for a in spec.axes if a.kind == "model"}
-    if spec.uses_schedule():
+    if "speed_command" in sets:
         cols.update(spec.speed_schedule().params_at(sets["speed_command"].to_numpy()))
     return cols
 
@@ -435,6 +448,10 @@ def run_chunk(spec: SweepSpec, sets, body: Body | None = None):
     body = body or spec.body()
     if len(sets) > spec.chunk:
         raise SweepError(f"a chunk holds at most {spec.chunk} sets, got {len(sets)}")
+    if spec.ramp is not None:  # one row per analysis window (quadgait.ramp)
+        from quadgait.ramp import run_ramp_chunk
+
+        return run_ramp_chunk(spec, sets, body)
     params, seeds, target = _chunk_inputs(spec, sets, body)
     rollout = simulate(params, seeds=seeds, body=target, config=spec.config())
     table = to_frame(rollout, body).iloc[: len(sets)].copy()

@@ -1,4 +1,4 @@
-"""One source of truth: the leg names, the parameters' metadata, the CLI's merging of fixed values, the bench's goals."""
+"""One source of truth: the leg names, the parameters' metadata, the CLI's merging of fixed values, the goals."""
 
 from __future__ import annotations
 

@@ -3,7 +3,7 @@
 
   Per leg: a rotational shoulder/hip joint (pitch) and a linear elbow/knee joint along
   the leg. The paper gives no masses or lengths; these are the figures of the body found
-  by the CMA-ES body search recorded in shared/DESIGN.md ("The body is ours to design"),
+  by the CMA-ES body search recorded in docs/model.md ("How the body was found"),
   with which Table 1, unchanged, trots at about 1.1 m/s. The issue "reproduce" may
   recalibrate them; keep every figure's reason beside it.
 
@@ -19,7 +19,7 @@
   <compiler angle="radian" autolimits="true"/>
 
   <!-- 1 ms Euler step (one CPG/PD update per physics step); Newton with few iterations:
-       DESIGN.md measured the same trot with iterations/ls_iterations 4/8, 2/4 and 1/4.
+       The design notes measured the same trot with iterations/ls_iterations 4/8, 2/4 and 1/4.
        eulerdamp off: joint damping is zero, nothing to integrate implicitly.
        tolerance 1e-5 (MuJoCo's default 1e-8 is out of float32's reach on a walk, so every
        step ran all iterations): 1.14x the fused rollout's speed at a sweep chunk (4 calls of
@@ -50,7 +50,7 @@
       <geom name="trunk" type="box" size="0.15 0.06 0.03" mass="1.763" rgba="0.55 0.45 0.35 1"/>
 
       <!-- Hips at x = +/-0.1854 m (fore/hind), y = +/-0.0958 m (left/right), z = 0.
-           Hinge about -y: a positive angle moves the foot forward (DESIGN.md reading 4).
+           Hinge about -y: a positive angle moves the foot forward (docs/model.md, reading 4).
            Upper segment: 0.09 m straight down, 0.1834 kg (capsule r 0.012, no collision).
            Linear joint at its end: slide along the leg, positive = longer, range 0-0.2 m;
            its length l is the distance from the joint to the foot centre (Eq. 9).
