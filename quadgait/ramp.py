@@ -12,7 +12,7 @@ at the high end), for example k2 at a constant speed.
 Each ramp is one set of a sweep (:mod:`quadgait.sweep`, so the same chunk files, manifest and
 resume), its axes any model or body parameter and the ramp's own ``ramp_time``, ``hold``,
 ``speed_low`` and ``speed_high``. A chunk's table holds one row per analysis window
-(:mod:`quadgait.windows`), not one per set. :func:`run_ramp` then writes ``transitions.parquet``
+(:mod:`quadgait.windows`), not one per set. :func:`run_ramp` then writes ``_transitions.parquet``
 (:func:`transition_table`) and the ribbon figure (:func:`quadgait.plot.ramp_ribbons`).
 
 A set that falls ends its ramp there: its windows from the fall on are named ``fell``, and
@@ -37,7 +37,7 @@ __all__ = ["RAMP_AXES", "WINDOW_COLUMNS", "RampSettings", "ramp_knots", "speed_p
            "RampError"]
 
 RAMP_AXES = ("ramp_time", "hold", "speed_low", "speed_high")
-TRANSITIONS = "transitions.parquet"
+TRANSITIONS = "_transitions.parquet"  # "_": pandas.read_parquet(out) reads the window chunks only
 
 
 class RampError(QuadgaitError):
@@ -341,7 +341,7 @@ WINDOW_COLUMNS = {
 
 def run_ramp(spec, out: str | Path, *, overwrite: bool = False, progress=None, on_start=None, map_chunks=None,
              plot: bool = True):
-    """Run (or resume) a ramp sweep into ``out``; then ``transitions.parquet`` and the ribbon figure.
+    """Run (or resume) a ramp sweep into ``out``; then ``_transitions.parquet`` and the ribbon figure.
 
     Returns ``(report, windows, transitions)``.
     """

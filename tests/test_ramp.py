@@ -228,7 +228,8 @@ def test_ramp_cli_runs_resumes_and_writes_its_tables(capsys, tmp_path):
     assert "2 ramp(s) of 9 s" in text and "hysteresis" in text
     windows = pd.read_parquet(out)
     assert set(windows["load_feedback_gain"]) == {0.0, 0.08} and set(windows["direction"]) == {"up", "down"}
-    assert windows["t_end"].max() <= 9.0 + 1e-9 and (out / "transitions.parquet").exists()
+    assert windows["t_end"].max() <= 9.0 + 1e-9 and (out / "_transitions.parquet").exists()
+    assert windows["gait"].notna().all()  # the chunks only: the transitions are not read as windows
     assert (out / "_plots" / "ramp.png").exists()
     up = windows[windows["direction"] == "up"]
     assert np.all(np.diff(up[up["set_id"] == 0]["speed_command"]) >= 0)
