@@ -101,21 +101,21 @@ def main() -> None:
     args = ap.parse_args()
     from quadgait.body import BODY_PARAMETERS
 
-    for text in args.body:
+    def ranged(text: str, flag: str, known) -> tuple[str, tuple[float, float]]:
         name, _, rng = text.partition("=")
-        if name not in BODY_PARAMETERS:
-            raise SystemExit(f"--body: {name!r} is not a body parameter; known: {', '.join(BODY_PARAMETERS)}")
+        if name not in known:
+            raise SystemExit(f"{flag}: {name!r} is not one of {', '.join(known)}")
         lo, hi = (float(x) for x in rng.split(":"))
-        BODY[name] = (lo, hi)
-        VARY.clear()
-        VARY.update({**BODY, **SPEED})
-    for text in args.bounds:
-        name, _, rng = text.partition("=")
-        if name not in VARY:
-            raise SystemExit(f"--bounds: {name!r} is not varied here; varied: {', '.join(VARY)}")
-        lo, hi = (float(x) for x in rng.split(":"))
-        VARY[name] = (lo, hi)
-        (BODY if name in BODY else SPEED)[name] = (lo, hi)
+        return name, (lo, hi)
+
+    for text in args.body:  # another body parameter, varied too
+        name, rng = ranged(text, "--body", BODY_PARAMETERS)
+        BODY[name] = rng
+    for text in args.bounds:  # another range for a varied one
+        name, rng = ranged(text, "--bounds", {**BODY, **SPEED})
+        (BODY if name in BODY else SPEED)[name] = rng
+    VARY.clear()
+    VARY.update({**BODY, **SPEED})
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     x0 = np.full(len(VARY), 0.5)
@@ -141,7 +141,8 @@ def main() -> None:
         fam = runs[runs.role == "candidate"]["gait"].value_counts().to_dict()
         print(f"gen {g}: best {scores[i]:.3f} (so far {best['score']:.3f}), {time.perf_counter() - t0:.0f} s; {fam}",
               flush=True)
-    print(json.dumps({"target": args.target, "faster_than": args.faster_than, "generations": args.generations, "population": args.population,
+    print(json.dumps({"target": args.target, "faster_than": args.faster_than, "generations": args.generations,
+                      "population": args.population,
                       "starts": args.starts, "runs": int(sum(len(r) for r in all_runs)),
                       "wall_s": round(time.perf_counter() - t0, 1), "ranges": VARY, "best": best}, indent=1))
 

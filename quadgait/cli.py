@@ -300,30 +300,10 @@ def _pair(text: str, what: str, form: str) -> tuple[float, float]:
 
 def _run_ramp_cli(spec, out: Path, *, overwrite: bool, plot: bool, quiet: bool, as_json: bool) -> None:
     """Run a ramp sweep with a progress bar; print its transitions and the hysteresis."""
-    from tqdm import tqdm
-
     from quadgait import ramp as rp
-    from quadgait.cache import enable_compilation_cache
 
-    enable_compilation_cache()
-    bar: dict[str, Any] = {}
-
-    def on_start(total: int, done: int) -> None:
-        if done:
-            click.echo(f"resuming: {done} of {total} ramps already in {out}", err=True)
-        bar["bar"] = tqdm(total=total, initial=done, unit="ramp", disable=quiet, file=sys.stderr,
-                          dynamic_ncols=True, desc="ramp")
-
-    try:
-        report, windows, table = rp.run_ramp(spec, out, overwrite=overwrite, on_start=on_start,
-                                             progress=lambda n: bar["bar"].update(n), plot=plot)
-    except KeyboardInterrupt:
-        if "bar" in bar:
-            bar["bar"].close()
-        click.echo(f"quadgait: interrupted; finished chunks are saved in {out}: rerun the same command to resume",
-                   err=True)
-        sys.exit(130)
-    bar["bar"].close()
+    report, windows, table = _chunked(lambda on_start, progress: rp.run_ramp(
+        spec, out, overwrite=overwrite, on_start=on_start, progress=progress, plot=plot), out, quiet, "ramp", "ramp")
     if as_json:
         for row in table.to_dict(orient="records"):
             click.echo(json.dumps({k: (v.item() if hasattr(v, "item") else v) for k, v in row.items()}))
@@ -409,8 +389,9 @@ def _sweep_spec(axis_texts, assignments, params_file, sweep_file, model_file, op
     )
 
 
-def _run_sweep_cli(spec, out: Path, *, overwrite: bool, plot: bool, quiet: bool, map_chunks=None):
-    """Run a sweep with a progress bar, print its summary and plots; returns the result table."""
+def _chunked(run, out: Path, quiet: bool, unit: str, desc: str):
+    """``run(on_start, progress)`` with a progress bar over the sets of a chunked run (sweep or ramp);
+    Ctrl-C says how many chunks are saved and exits 130."""
     from tqdm import tqdm
 
     from quadgait import sweep as sw
@@ -421,21 +402,29 @@ def _run_sweep_cli(spec, out: Path, *, overwrite: bool, plot: bool, quiet: bool,
 
     def on_start(total: int, done: int) -> None:
         if done:
-            click.echo(f"resuming: {done} of {total} sets already in {out}", err=True)
-        bar["bar"] = tqdm(total=total, initial=done, unit="set", disable=quiet, file=sys.stderr,
-                          dynamic_ncols=True, desc="sweep")
+            click.echo(f"resuming: {done} of {total} {unit}s already in {out}", err=True)
+        bar["bar"] = tqdm(total=total, initial=done, unit=unit, disable=quiet, file=sys.stderr,
+                          dynamic_ncols=True, desc=desc)
 
     try:
-        report = sw.run_sweep(spec, out, overwrite=overwrite, on_start=on_start,
-                              progress=lambda n: bar["bar"].update(n), map_chunks=map_chunks)
+        return run(on_start, lambda n: bar["bar"].update(n))
     except KeyboardInterrupt:
-        if "bar" in bar:
-            bar["bar"].close()
         done = len(sw.finished_chunks(out)) if out.exists() else 0
         click.echo(f"quadgait: interrupted; {done} chunk(s) are saved in {out}: rerun the same command to resume",
                    err=True)
         sys.exit(130)
-    bar["bar"].close()
+    finally:
+        if "bar" in bar:
+            bar["bar"].close()
+
+
+def _run_sweep_cli(spec, out: Path, *, overwrite: bool, plot: bool, quiet: bool, map_chunks=None):
+    """Run a sweep with a progress bar, print its summary and plots; returns the result table."""
+    from quadgait import sweep as sw
+
+    report = _chunked(lambda on_start, progress: sw.run_sweep(
+        spec, out, overwrite=overwrite, on_start=on_start, progress=progress, map_chunks=map_chunks),
+        out, quiet, "set", "sweep")
     table = sw.load(out)
     counts = table["gait"].value_counts()
     if report.chunks_run:

@@ -6,33 +6,41 @@ pairs and MuJoCo Playground's environments: ``reset(key) -> EnvState`` and
 :class:`EnvState` is an immutable pytree (the ``mjx.Data``, the CPG state, the step count,
 the fall and divergence flags), so a user's own ``jax.lax.scan`` or Python loop runs it,
 ``jax.vmap`` batches it over keys or parameter sets, and ``jax.grad`` differentiates a short
-rollout. :func:`~quadgait.sim.simulate` vmaps exactly this step over its batch and records
-:meth:`Env.record` every ``record_interval``: one step, not two copies of it.
+rollout. :func:`~quadgait.sim.simulate` vmaps this very step over its batch and records
+``Env.record`` every ``record_interval``: one step, not two copies of it.
 
-One ``step`` is ``physics_step(state, *controller.apply(state.cpg, sensors(state), dt)[::-1])``,
-in words:
+One ``step`` is ``sensors -> controller.apply -> physics_step``:
 
-1. :func:`sensors`: hip angles theta_i and rates (docs/model.md, reading 4), linear-joint
+1. ``Env.sensors``: hip angles theta_i and rates (docs/model.md, reading 4), linear-joint
    lengths l_i and rates (reading 6) from the state before the step, and the load N_i read
    after the previous step (readings 5 and 8);
 2. the controller (:func:`quadgait.controller.make_controller`): feedback (Eq. 10 and
    feed2, reading 5), the CPG over ``dt`` (Eqs. 1-7), swing or stance (reading 3), the PD
    torques and forces (Eqs. 8-9);
-3. :meth:`Env.physics_step`: the torques and forces into ``mjx.step``, then the loads read
-   for the next update, the fault check (a non-finite set is frozen and flagged) and the
-   fall check.
+3. ``Env.physics_step``: the torques and forces into ``mjx.step``, then the loads read
+   for the next update, the fault check (a non-finite set is frozen and flagged
+   diverged) and the fall check.
 
-Another controller couples through the two halves: read :meth:`Env.sensors` (or the
-state), compute a :class:`~quadgait.controller.Command`, and call :meth:`Env.physics_step`.
+Another controller couples through the two halves: read ``Env.sensors`` (or the state),
+compute a :class:`~quadgait.controller.Command`, call ``Env.physics_step``.
 
 Observations are plain functions of the state: :func:`trunk_position`,
 :func:`trunk_quaternion`, :func:`trunk_velocity`, :func:`foot_forces`, :func:`contacts`,
 :func:`loads`, :func:`cpg_state`, :func:`fell`, :func:`diverged`.
 
-Differentiation: MJX's constraint solver runs a ``jax.lax.while_loop`` (Newton iterations
-until the tolerance), which reverse mode cannot transpose. The physics call is therefore a
-``jax.custom_vjp`` whose backward pass builds the step's Jacobian in forward mode
-(:func:`_physics`): the forward numbers are MJX's own, ``jax.grad`` works through ``step``.
+Differentiation. Forward mode (``jax.jvp``, ``jax.jacfwd``) works through any env. Reverse
+mode (``jax.grad``) stops at MJX's constraint solver, a ``jax.lax.while_loop`` that JAX
+cannot transpose, as soon as a derivative reaches the physics: ``make_env(...,
+differentiable=True)`` wraps ``mjx.step`` in a ``jax.custom_vjp`` whose backward pass is
+built from forward-mode derivatives (:func:`_differentiable_physics`). It is opt-in because
+the wrapper changes how XLA compiles the step (constants folded, other fusions): forward
+numbers then differ from ``simulate``'s in float32 rounding (up to 3e-7 m of trunk
+position over 1 s); the default env is ``simulate``'s step bit for bit. In either mode the
+CPG reaches the actuators only through the swing/stance switch (reading 3; Eqs. 8-9 pick
+targets and gains by it), so the derivative of a rollout with respect to a CPG or feedback
+parameter (T_r, T_a, s, b, alpha, beta, gamma, theta_0, k1, k2) is exactly 0: in discrete
+time a small change moves no switch by a whole step, and the rollout is piecewise constant
+in them. PD gains and targets (Eqs. 8-9) and the start posture have true derivatives.
 """
 
 from __future__ import annotations
@@ -98,12 +106,13 @@ class Env(NamedTuple):
     """One body under the controller: pure functions of an :class:`EnvState` (see :func:`make_env`).
 
     - ``reset(key) -> EnvState``: the start posture at rest, the CPG's start drawn from ``key``.
-    - ``step(state, count_work=True) -> EnvState``: :meth:`sensors` -> ``controller.apply`` ->
-      :meth:`physics_step`, one step of ``dt``.
+    - ``step(state, count_work=True) -> EnvState``: ``sensors`` -> ``controller.apply`` ->
+      ``physics_step``, one step of ``dt``.
     - ``sensors(state) -> Sensors``: what the controller reads (theta, dtheta, l, dl, N), each [4].
     - ``physics_step(state, command, controller_state=None, count_work=True) -> EnvState``: the
       command's ``hip_torque`` and ``knee_force`` (each [4]) applied over one physics step;
-      ``controller_state`` is stored as the new ``state.cpg`` (None keeps the old one).
+      ``controller_state`` (a pytree like ``state.cpg``) is stored as the new ``state.cpg``
+      (None keeps the old one); a diverged step keeps the old state in both.
     - ``record(state) -> Recording``: the sample :func:`~quadgait.sim.simulate` records.
     - ``time(state)``: seconds simulated, ``step x dt``.
 
@@ -118,6 +127,8 @@ class Env(NamedTuple):
     time: Callable[[EnvState], jax.Array]
     controller: Controller  # the controller that ``step`` applies (quadgait.controller)
     model: Any  # the mjx.Model stepped (the config's solver options applied)
+    body: Body
+    config: SimConfig
     dt: float  # seconds per step
 
 
@@ -188,20 +199,23 @@ def make_env(
     home_qpos: Any = None,
     differentiable: bool = False,
 ) -> Env:
-    """The :class:`Env` of one parameter set (Table 1 fields as scalars, concrete or traced) on ``body``.
+    """The :class:`Env` of one parameter set on ``body`` (the bundled body by default).
 
+    ``params`` fields are scalars, concrete or traced: ``jax.vmap(lambda p, k:
+    make_env(p).reset(k))`` batches over parameter sets (fields [B]) and keys.
     ``config`` supplies what a step needs (``dt``, ``start``, ``load_signal``, the solver
     options, ``fall_height`` / ``fall_tilt``, ``cpg_integrator`` / ``cpg_substeps``,
-    ``swing_rule``, ``record_qpos``); its duration and recording settings are
-    :func:`~quadgait.sim.simulate`'s and unused here. ``model`` (an ``mjx.Model`` of
-    ``body``'s structure, e.g. a body variant's, :meth:`quadgait.body.BodyBatch.model`)
-    replaces ``body.mjx_model``; ``home_qpos`` [nq] replaces the start posture. The
-    config's solver options are applied to the model either way.
-
-    Everything here is traceable: ``jax.vmap(lambda p, k: make_env(p).reset(k))`` batches
-    over parameter sets (fields [B]) and keys.
+    ``swing_rule``, ``record_qpos``); its duration and recording settings are for
+    :func:`~quadgait.sim.simulate` and unused here. ``model`` (an ``mjx.Model`` of ``body``'s
+    structure, e.g. a body variant's, :meth:`quadgait.body.BodyBatch.model`) replaces
+    ``body.mjx_model``; the config's solver options are applied to it either way.
+    ``home_qpos`` [nq] replaces the start posture. ``differentiable=True`` lets ``jax.grad``
+    through the physics (module docstring); its forward numbers match the default's to
+    float32 rounding, not bit for bit.
     """
-    body = body if body is not None else default_body()
+    with jax.ensure_compile_time_eval():  # concrete arrays even when first called inside a trace (jit, grad)
+        body = body if body is not None else default_body()  # (cached: a traced model would leak)
+        body.contact_layout()  # static efc rows (MuJoCo C)
     config = config.validate(body)
     model = _configured_model(body, config, body.mjx_model if model is None else model)
     home = jnp.asarray(body.home_qpos if home_qpos is None else home_qpos).astype(jnp.float32)
@@ -211,7 +225,6 @@ def make_env(
         swing_rule=config.swing_rule,
     )
     physics = _differentiable_physics(model) if differentiable else functools.partial(mjx.step, model)
-    body.contact_layout()  # static efc rows (MuJoCo C), read outside any trace
     # Static joint and actuator addresses: slices, not gathers/scatters, in the traced step.
     hip_q, knee_q = _picker(body.hip_qpos), _picker(body.knee_qpos)
     hip_v, knee_v = _picker(body.hip_dof), _picker(body.knee_dof)
@@ -303,7 +316,7 @@ def make_env(
     def time(state: EnvState) -> jax.Array:
         return state.step * jnp.float32(dt)
 
-    return Env(reset, step, sensors, physics_step, record, time, controller, model, dt)
+    return Env(reset, step, sensors, physics_step, record, time, controller, model, body, config, dt)
 
 
 # --- observations: pure functions of an EnvState (any leading batch axes) ------------------
