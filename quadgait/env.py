@@ -45,6 +45,7 @@ in them. PD gains and targets (Eqs. 8-9) and the start posture have true derivat
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 from collections.abc import Callable
@@ -58,6 +59,7 @@ from quadgait import cpg
 from quadgait.body import Body, default_body, mjx
 from quadgait.controller import Command, Controller, Sensors, make_controller
 from quadgait.params import TABLE1, Params
+from quadgait.profile import values_at
 from quadgait.sim import (
     _INTEGRATED,
     CONTACT_FORCE_MIN,
@@ -198,6 +200,7 @@ def make_env(
     model: Any = None,
     home_qpos: Any = None,
     differentiable: bool = False,
+    profile: Any = None,
 ) -> Env:
     """The :class:`Env` of one parameter set on ``body`` (the bundled body by default).
 
@@ -211,7 +214,9 @@ def make_env(
     ``body.mjx_model``; the config's solver options are applied to it either way.
     ``home_qpos`` [nq] replaces the start posture. ``differentiable=True`` lets ``jax.grad``
     through the physics (module docstring); its forward numbers match the default's to
-    float32 rounding, not bit for bit.
+    float32 rounding, not bit for bit. ``profile`` (:class:`quadgait.profile.Profile` of this
+    set: times [K], values {field: [K]}) varies those parameters over time: each step's
+    controller update uses their values at the step's start (:mod:`quadgait.ramp`).
     """
     with jax.ensure_compile_time_eval():  # concrete arrays even when first called inside a trace (jit, grad)
         body = body if body is not None else default_body()  # (cached: a traced model would leak)
@@ -220,10 +225,9 @@ def make_env(
     model = _configured_model(body, config, body.mjx_model if model is None else model)
     home = jnp.asarray(body.home_qpos if home_qpos is None else home_qpos).astype(jnp.float32)
     dt = config.timestep(body)
-    controller = make_controller(
-        params, start=config.start, integrator=config.cpg_integrator, substeps=config.cpg_substeps,
-        swing_rule=config.swing_rule,
-    )
+    options = dict(start=config.start, integrator=config.cpg_integrator, substeps=config.cpg_substeps,
+                   swing_rule=config.swing_rule)
+    controller = make_controller(params, **options)
     physics = _differentiable_physics(model) if differentiable else functools.partial(mjx.step, model)
     # Static joint and actuator addresses: slices, not gathers/scatters, in the traced step.
     hip_q, knee_q = _picker(body.hip_qpos), _picker(body.knee_qpos)
@@ -297,8 +301,15 @@ def make_env(
         work = state.work + jnp.where(count_work & finite, power * dt, 0.0)
         return EnvState(d_kept, c_kept, n, fell_time, diverged_time, work, feet, load)
 
+    def controller_at(state: EnvState) -> Controller:
+        """The controller of this step: the constant one, or the profile's parameters at the step's start."""
+        if profile is None:
+            return controller
+        now = values_at(profile, state.step * jnp.float32(dt), jnp)
+        return make_controller(dataclasses.replace(params, **now), **options)
+
     def step(state: EnvState, count_work: Any = True) -> EnvState:
-        c, command = controller.apply(state.cpg, sensors(state), dt)  # Eqs. (1)-(10), feed2
+        c, command = controller_at(state).apply(state.cpg, sensors(state), dt)  # Eqs. (1)-(10), feed2
         return physics_step(state, command, c, count_work)
 
     def record(state: EnvState) -> Recording:

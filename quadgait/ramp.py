@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 
 from quadgait import windows as win
+from quadgait._choices import LEGS
 from quadgait.errors import ParameterError, QuadgaitError
 from quadgait.profile import Profile, validate_profile
 
@@ -208,8 +209,9 @@ def run_ramp_chunk(spec, sets, body=None):
     import pandas as pd
 
     from quadgait import sweep as sw
-    from quadgait.sim import simulate
     from quadgait.body import leg_lengths
+    from quadgait.params import with_overrides
+    from quadgait.sim import simulate
 
     spec = spec.resolved()
     body = body or spec.body()
@@ -221,8 +223,6 @@ def run_ramp_chunk(spec, sets, body=None):
     times, commands, fraction = ramp_knots(ramp, sets)
     profile = speed_profile(times[pad], commands[pad], fraction[pad], spec.speed_schedule(), ramp.param_ramps)
     start = {k: v[:, 0] for k, v in profile.values.items()}  # the constant values: the profile's start
-    from quadgait.params import with_overrides
-
     params = with_overrides(params, start)
     rollout = simulate(params, seeds=seeds, body=target, config=spec.config(), profile=profile)
     rec = rollout.recording
@@ -258,7 +258,7 @@ def run_ramp_chunk(spec, sets, body=None):
     frame["gait_quality"] = w["gait_quality"]
     frame["phase_spread"] = w["phase_spread"]
     frame["stride_period"] = w["stride_period"]
-    for j, leg in enumerate(("LF", "LH", "RF", "RH")):
+    for j, leg in enumerate(LEGS):
         frame[f"phase_{leg}"] = w["phase"][:, j]
         frame[f"duty_{leg}"] = w["duty"][:, j]
     frame["fell"] = w["fell"]
@@ -335,7 +335,7 @@ WINDOW_COLUMNS = {
     "set_id", "replicate", "seed", "window", "t_start", "t_end", "time", "direction", "speed_command", "speed_mps",
     "gait", "family", "cpg_gait",
     "gait_quality", "phase_spread", "stride_period", "fell", "leg_reached",
-    *(f"{p}_{leg}" for p in ("phase", "duty") for leg in ("LF", "LH", "RF", "RH")),
+    *(f"{p}_{leg}" for p in ("phase", "duty") for leg in LEGS),
 }
 
 

@@ -9,10 +9,11 @@ sets in parallel threads with the controller in NumPy between steps
 One control update per physics step (Euler, dt = 1 ms by default): read the hip angles,
 linear-joint lengths and leg loads from the MJX state, advance the CPG (Eqs. 1-7) with
 the feedback (Eq. 10 and feed2), pick swing/stance (docs/model.md, reading 3), compute the
-PD torques and forces (Eqs. 8-9), and step the physics. ``jax.lax.scan`` runs it over
-time and ``jax.vmap`` over parameter sets (and body variants); the batch is one jitted
-call on one device, or split over the CPU cores' devices with ``pmap``
-(:mod:`quadgait.devices`).
+PD torques and forces (Eqs. 8-9), and step the physics. That step is the environment's,
+``quadgait.env.make_env(...).step`` (:mod:`quadgait.env`, the public pure functions
+``reset`` / ``step``), not a copy of it. ``jax.lax.scan`` runs it over time and
+``jax.vmap`` over parameter sets (and body variants); the batch is one jitted call on
+one device, or split over the CPU cores' devices with ``pmap`` (:mod:`quadgait.devices`).
 
 Only what gait analysis needs is recorded, at ``record_interval`` over the final
 ``record_window`` seconds (:class:`Recording`); the MJX state history is never kept.
@@ -368,12 +369,14 @@ def make_rollout(body: Body, config: SimConfig, variant_keys: tuple[int, ...] = 
     ``params`` fields are [B]; ``seeds`` int [B]; ``variant_leaves`` maps the leaf
     indices ``variant_keys`` of the body's MJX model to [B, ...] stacks (see
     :class:`~quadgait.body.BodyBatch`); ``home_qpos`` [B, nq] are the start postures.
+    Each set runs the environment's step (:func:`quadgait.env.make_env`), vmapped.
     """
     return jax.jit(_batched_rollout(body, config, variant_keys))
 
 
 def _batched_rollout(body: Body, config: SimConfig, variant_keys: tuple[int, ...]):
-    """The vmapped (not yet jitted) rollout of :func:`make_rollout`."""
+    """The vmapped (not yet jitted) rollout of :func:`make_rollout`: per set, ``env.reset`` and a
+    ``lax.scan`` of ``env.step`` (:func:`quadgait.env.make_env`) recording ``env.record``."""
     from quadgait.env import make_env  # quadgait.env builds on this module
 
     config = config.validate(body)
@@ -381,14 +384,15 @@ def _batched_rollout(body: Body, config: SimConfig, variant_keys: tuple[int, ...
     blocks = pre // every + samples
     flat, treedef = jax.tree_util.tree_flatten(body.mjx_model)
 
-    def one(params: Params, seed: jax.Array, leaves: dict[int, jax.Array], home: jax.Array):
+    def one(params: Params, seed: jax.Array, leaves: dict[int, jax.Array], home: jax.Array,
+            profile: Any = None):
         model_flat = list(flat)
         for i in variant_keys:
             model_flat[i] = leaves[i]
         model = jax.tree_util.tree_unflatten(treedef, model_flat)
         # The env's step is the fused step (controller -> mjx.step, quadgait.env.make_env),
         # with the config's solver options applied to the variant's model.
-        env = make_env(params, body, config, model=model, home_qpos=home)
+        env = make_env(params, body, config, model=model, home_qpos=home, profile=profile)
         state = env.reset(jax.random.key(seed))
 
         # One loop over blocks of `every` steps, recording after each block into a
@@ -430,16 +434,17 @@ class _Runner:
         batched = _batched_rollout(body, config, variant_keys)
         self.keys = variant_keys
 
-        def program(params, seeds, leaves: tuple, home):  # leaves as a tuple: jax.export keys dicts by str only
-            return batched(params, seeds, dict(zip(variant_keys, leaves)), home)
+        # Leaves as a tuple: jax.export keys dicts by str only. A profile (parameters over time) may follow.
+        def program(params, seeds, leaves: tuple, home, *profile):
+            return batched(params, seeds, dict(zip(variant_keys, leaves)), home, *profile)
 
         self.program = program
         self.key = ("quadgait.sim rollout", body.xml_hash, repr(config), variant_keys)
         self._ready: dict[Any, tuple[Any, Any]] = {}
 
     def _flat(self, args: Any) -> Any:
-        params, seeds, leaves, home = args
-        return params, seeds, tuple(leaves[k] for k in self.keys), home
+        params, seeds, leaves, home, *profile = args  # (a Profile after them: parameters over time)
+        return (params, seeds, tuple(leaves[k] for k in self.keys), home, *profile)
 
     def calls(self, args: Any) -> tuple[Any, Any]:
         """(jitted, pmapped) for arguments ``(params, seeds, leaves, home)`` shaped like ``args`` (one device's part)."""
@@ -600,11 +605,12 @@ def simulate(
 
         rec, fell_step, div_step, work, mass = mujoco_engine.run(base, config, p, seed_arr, body_values, home,
                                                                  profile=profile)
-    elif profile is not None:
-        raise ConfigError("a time-varying profile runs on the MuJoCo C engine only so far (engine='mujoco')")
     else:
         runner = _compiled(base, config, keys)
         args = (p, seed_arr, leaves, np.asarray(home, np.float32))
+        if profile is not None:  # float32 like the rest of the fused step
+            args += (type(profile)(profile.times.astype(np.float32),
+                                   {k: v.astype(np.float32) for k, v in profile.values.items()}),)
         _, part, _ = devices.layout(size)
         single, parallel = runner.calls(jax.tree_util.tree_map(lambda x: x[:part], args))
         rec, fell_step, div_step, work, mass = devices.map_batch(single, parallel, args, size)

@@ -236,3 +236,23 @@ def test_ramp_cli_runs_resumes_and_writes_its_tables(capsys, tmp_path):
     code, text = _cli(capsys, args)
     assert code == 0 and "0 chunk(s) run, 1 resumed" in text, text
     pd.testing.assert_frame_equal(pd.read_parquet(out), windows)
+
+
+def test_mjx_runs_a_profile_in_its_fused_step(monkeypatch, batch4):
+    """MJX: a constant profile through the profile machinery is the constant run bit for bit (the
+    conftest batch); a ramped k2 changes only its own set."""
+    from quadgait import params as P
+    from quadgait import profile as prof
+    from quadgait.sim import simulate
+    from tests.conftest import SEEDS, SETS, TINY
+
+    times = np.tile([0.0, 1.0, 3.0], (4, 1))
+    k2 = np.asarray(P.batch(SETS).load_feedback_gain, float)
+    values = np.repeat(k2[:, None], 3, axis=1)
+    values[2] = [0.08, 0.2, 0.3]  # set 2 ramps k2 up
+    monkeypatch.setattr(prof, "fold_constant", lambda params, profile: (params, profile))
+    r = simulate(P.batch(SETS), seeds=SEEDS, config=TINY, profile=Profile(times, {"load_feedback_gain": values}))
+    for i in (0, 1, 3):
+        np.testing.assert_array_equal(r.recording.trunk_pos[i], batch4.recording.trunk_pos[i])
+        np.testing.assert_array_equal(r.recording.contact[i], batch4.recording.contact[i])
+    assert not np.array_equal(r.recording.trunk_pos[2], batch4.recording.trunk_pos[2])
