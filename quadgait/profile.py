@@ -14,6 +14,7 @@ profile=None)``, the default, takes the constant path, unchanged.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping
 from typing import Any, NamedTuple
 
@@ -89,8 +90,6 @@ def values_at(profile: Profile, t: Any, xp: Any = np) -> dict[str, Any]:
 def fold_constant(params, profile: Profile):
     """(params, profile) with every parameter that does not change in time moved into ``params``
     (fields [B]); the profile is None when none is left, so a constant profile takes the constant path."""
-    import dataclasses
-
     varying, fixed = {}, {}
     for name, v in profile.values.items():
         (fixed if np.all(v == v[:, :1]) else varying)[name] = v
@@ -102,8 +101,6 @@ def fold_constant(params, profile: Profile):
 
 def at_knots(params, profile: Profile):
     """The parameter sets at every knot of every set: fields [B * K] (set-major), for checks."""
-    import dataclasses
-
     B, K = profile.times.shape
     out = {f.name: np.repeat(np.asarray(getattr(params, f.name)), K) for f in dataclasses.fields(params)}
     out.update({n: v.reshape(-1) for n, v in profile.values.items()})

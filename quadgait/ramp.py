@@ -210,7 +210,6 @@ def run_ramp_chunk(spec, sets, body=None):
 
     from quadgait import sweep as sw
     from quadgait.body import leg_lengths
-    from quadgait.params import with_overrides
     from quadgait.sim import simulate
 
     spec = spec.resolved()
@@ -221,9 +220,8 @@ def run_ramp_chunk(spec, sets, body=None):
     size = int(spec.chunk)
     pad = np.minimum(np.arange(size), n - 1)
     times, commands, fraction = ramp_knots(ramp, sets)
+    # The profile's parameters take their values from it at every step; their constant values go unused.
     profile = speed_profile(times[pad], commands[pad], fraction[pad], spec.speed_schedule(), ramp.param_ramps)
-    start = {k: v[:, 0] for k, v in profile.values.items()}  # the constant values: the profile's start
-    params = with_overrides(params, start)
     rollout = simulate(params, seeds=seeds, body=target, config=spec.config(), profile=profile)
     rec = rollout.recording
     fell_time = np.fmin(rollout.fell_time, rollout.diverged_time)  # s, NaN: neither happened
@@ -234,7 +232,16 @@ def run_ramp_chunk(spec, sets, body=None):
                             fell_time=fell_time[:n])
     i = w["set"]
     mid = 0.5 * (w["t_start"] + w["t_end"])
-    end = times[:, -1]
+    # Per set, at its windows' centres: the ramp's direction, the command and the ramped parameters.
+    course: dict[str, list[np.ndarray]] = {"direction": [], "speed_command": []}
+    course.update({f"ramp_{name}": [] for name, _, _ in ramp.param_ramps})
+    for b in range(n):
+        at = mid[i == b]
+        course["direction"].append(direction(times[b], fraction[b], at))
+        course["speed_command"].append(np.interp(at, times[b], commands[b]))
+        for name, _, _ in ramp.param_ramps:
+            course[f"ramp_{name}"].append(np.interp(at, profile.times[b], profile.values[name][b]))
+    reached = np.array([_leg_reached(times[b], fraction[b], fell_time[b]) for b in range(n)], dtype=object)
     frame = pd.DataFrame({
         "set_id": sets.index.to_numpy().astype(np.int64)[i],
         "replicate": sets["replicate"].to_numpy().astype(np.int64)[i],
@@ -244,13 +251,8 @@ def run_ramp_chunk(spec, sets, body=None):
         frame[a.column] = sets[a.column].to_numpy()[i]
     frame["window"] = w["window"]
     frame["t_start"], frame["t_end"], frame["time"] = w["t_start"], w["t_end"], mid
-    frame["direction"] = np.concatenate(
-        [direction(times[b], fraction[b], mid[i == b]) for b in range(n)]) if len(i) else np.array([], object)
-    frame["speed_command"] = np.concatenate([np.interp(mid[i == b], times[b], commands[b]) for b in range(n)]) \
-        if len(i) else np.array([])
-    for name, _, _ in ramp.param_ramps:
-        frame[f"ramp_{name}"] = np.concatenate(
-            [np.interp(mid[i == b], profile.times[b], profile.values[name][b]) for b in range(n)]) if len(i) else []
+    for column, parts in course.items():
+        frame[column] = np.concatenate(parts) if parts else np.array([])
     frame["speed_mps"] = w["speed"]
     frame["gait"] = w["gait"]
     frame["family"] = [win.family(g) for g in w["gait"]]
@@ -262,8 +264,8 @@ def run_ramp_chunk(spec, sets, body=None):
         frame[f"phase_{leg}"] = w["phase"][:, j]
         frame[f"duty_{leg}"] = w["duty"][:, j]
     frame["fell"] = w["fell"]
-    frame["leg_reached"] = [_leg_reached(times[b], fraction[b], fell_time[b]) for b in i]
-    frame = frame[frame["t_end"] <= end[i] + 1e-9].reset_index(drop=True)  # a shorter ramp ends before the run
+    frame["leg_reached"] = reached[i]
+    frame = frame[frame["t_end"] <= times[i, -1] + 1e-9].reset_index(drop=True)  # a shorter ramp ends before the run
     frame.attrs["env_steps"] = rollout.env_steps * n // size
     frame.attrs["wall_s"] = rollout.wall_time
     return frame
