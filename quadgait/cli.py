@@ -517,6 +517,16 @@ def _fixed_values(assignments, params_file) -> tuple[tuple[tuple[str, float], ..
     return tuple(sorted(model_over.items())), tuple(sorted(body_over.items()))
 
 
+def _explore_settings(vary_texts, assignments, params_file, duration, window, **shared) -> dict[str, Any]:
+    """The settings a search and an atlas share: the varied bounds, the fixed values (``--set`` over
+    ``--params``), the run's duration and analysed window, and ``shared`` as given."""
+    from quadgait import search as se
+
+    overrides, body_overrides = _fixed_values(assignments, params_file)
+    return dict(vary=tuple(se.parse_vary(t) for t in vary_texts), overrides=overrides, body_overrides=body_overrides,
+                duration=duration, window=_default_window(duration) if window is None else window, **shared)
+
+
 def _by_generation(run, total: int, desc: str, quiet: bool, postfix, out_dir):
     """``run(on_generation)`` under a progress bar of generations; Ctrl-C says how to resume (exit 130)."""
     from tqdm import tqdm
@@ -568,14 +578,12 @@ def search(vary_texts, objective, target, gait_source, generations, population, 
     from quadgait import search as se
     from quadgait.cache import enable_compilation_cache
 
-    overrides, body_overrides = _fixed_values(assignments, params_file)
     spec = se.SearchSpec(
-        vary=tuple(se.parse_vary(t) for t in vary_texts), objective=objective, target=target,
-        gait_source=gait_source, aggregate=aggregate, generations=generations, population=population, seeds=seeds,
-        method=method, learning_rate=learning_rate, holdout=holdout, seed=seed, sigma=sigma, overrides=overrides,
-        body_overrides=body_overrides, duration=duration,
-        window=_default_window(duration) if window is None else window, start=start, load_signal=load_signal,
-        swing_rule=swing_rule, model=model_file, engine=engine,
+        aggregate=aggregate, generations=generations, population=population, method=method,
+        learning_rate=learning_rate, holdout=holdout,
+        **_explore_settings(vary_texts, assignments, params_file, duration, window, objective=objective, target=target,
+                            gait_source=gait_source, seeds=seeds, seed=seed, sigma=sigma, start=start,
+                            load_signal=load_signal, swing_rule=swing_rule, model=model_file, engine=engine),
     ).validate()
     enable_compilation_cache()
     report = _by_generation(
@@ -614,7 +622,6 @@ def atlas(vary_texts, objective, target, gait_source, generations, emitters, bat
           out_dir, overwrite, quiet) -> None:
     """Gait atlas: a quality-diversity search (CMA-MAE, ribs) for the gaits at each speed."""
     from quadgait import atlas as at
-    from quadgait import search as se
     from quadgait.cache import enable_compilation_cache
 
     parts = speed_range.split(":")
@@ -624,14 +631,12 @@ def atlas(vary_texts, objective, target, gait_source, generations, emitters, bat
             raise ValueError
     except (ValueError, IndexError):
         raise QuadgaitError(f"--speed {speed_range!r}: expected LO:HI:N, e.g. 0:3:15") from None
-    overrides, body_overrides = _fixed_values(assignments, params_file)
     spec = at.AtlasSpec(
-        vary=tuple(se.parse_vary(t) for t in vary_texts), objective=objective, target=target, gait_source=gait_source,
-        generations=generations, emitters=emitters, batch=batch, seeds=seeds, seed=seed, sigma=sigma,
-        speed_low=low, speed_high=high, speed_cells=cells, lag_cells=lag_cells, overrides=overrides,
-        body_overrides=body_overrides, duration=duration,
-        window=_default_window(duration) if window is None else window, start=start, load_signal=load_signal,
-        swing_rule=swing_rule, engine=engine, model=model_file,
+        generations=generations, emitters=emitters, batch=batch, speed_low=low, speed_high=high, speed_cells=cells,
+        lag_cells=lag_cells,
+        **_explore_settings(vary_texts, assignments, params_file, duration, window, objective=objective, target=target,
+                            gait_source=gait_source, seeds=seeds, seed=seed, sigma=sigma, start=start,
+                            load_signal=load_signal, swing_rule=swing_rule, model=model_file, engine=engine),
     ).validate()
     enable_compilation_cache()
     report = _by_generation(
