@@ -70,17 +70,15 @@ def analyze_windows(contacts, dt: float, *, t0: float = 0.0, window: float = WIN
     window, sets in order, windows in time): ``set``, ``window``, ``t_start``, ``t_end`` and every
     field of the analysis (``gait``, ``cpg_gait``, ``speed``, ``phase`` [.., 4], ``duty`` [.., 4], ...).
     """
-    c = np.asarray(contacts)
-    c = c[None] if c.ndim == 2 else c
+    c = gait._as_batch(contacts)  # [B, T, 4], checked
     B, T, _ = c.shape
     width = int(round(window / dt))
     starts = window_starts(T, dt, window, hop)
     W = len(starts)
     fell_at = np.full(B, np.nan) if fell_time is None else np.asarray(fell_time, float).reshape(B)
     legs = np.broadcast_to(np.asarray(leg_length, float), (B,))
-    series = {"trunk_pos": trunk_pos, "trunk_quat": trunk_quat, "loads": loads, "swing": swing}
-    series = {k: (None if v is None else (np.asarray(v)[None] if np.asarray(v).ndim == 2 else np.asarray(v)))
-              for k, v in series.items()}
+    series = {k: None if v is None else np.asarray(v).reshape(c.shape[:2] + np.shape(v)[-1:])  # [B, T, ...]
+              for k, v in {"trunk_pos": trunk_pos, "trunk_quat": trunk_quat, "loads": loads, "swing": swing}.items()}
     t_start = t0 + starts * dt
     t_end = t_start + width * dt
     columns: dict[str, list[np.ndarray]] = {}
