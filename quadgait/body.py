@@ -207,6 +207,9 @@ BODY_PARAMETERS: dict[str, str] = {
     "friction": "sliding friction of the feet with the floor",
     "contact_timeconst": "foot contact solref time constant (s)",
     "contact_dampratio": "foot contact solref damping ratio",
+    "fore_mass_fraction": "share of the trunk's weight over the fore hips: its centre of mass sits at "
+                          "hip_x (2 f - 1) ahead of the trunk's centre (0.5: centred)",
+    "pitch_inertia_ratio": "trunk pitch moment of inertia over that of a uniform box of its mass and size (1: uniform)",
 }
 
 
@@ -244,6 +247,12 @@ def _apply(m: mujoco.MjModel, body: Body, name: str, value: float) -> None:
         key = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_KEY, "home")
         if key >= 0:
             m.key_qpos[key][2] += value - old
+    elif name == "fore_mass_fraction":
+        if not value < 1:
+            raise BodyError(f"body parameter fore_mass_fraction must be in (0, 1), got {value}")
+        m.body_ipos[body.trunk_body][0] = abs(m.body_pos[bid("LF_thigh")][0]) * (2.0 * value - 1.0)
+    elif name == "pitch_inertia_ratio":
+        m.body_inertia[body.trunk_body][1] = value * _box_pitch_inertia(m, body)
     elif name == "friction":
         m.pair_friction[:, :2] = value
     elif name in ("contact_timeconst", "contact_dampratio"):
@@ -255,6 +264,12 @@ def _apply(m: mujoco.MjModel, body: Body, name: str, value: float) -> None:
     else:
         known = ", ".join(BODY_PARAMETERS)
         raise BodyError(f"unknown body parameter {name!r}; known: {known}")
+
+
+def _box_pitch_inertia(m: mujoco.MjModel, body: Body) -> float:
+    """Pitch moment of inertia of a uniform box of the trunk's mass and geom size (kg m^2)."""
+    hx, _, hz = m.geom_size[body.trunk_geom]
+    return float(m.body_mass[body.trunk_body] * (hx**2 + hz**2) / 3.0)
 
 
 def _validate_body_value(name: str, value: float) -> None:
@@ -336,7 +351,8 @@ def variant_model(base: Body, values: Mapping[str, float], model: mujoco.MjModel
     for the MuJoCo C engine's model, the same body with sensors added.
     """
     m = _copy_model(base.mj_model if model is None else model)
-    for name, value in values.items():
+    order = list(BODY_PARAMETERS)  # fore_mass_fraction reads hip_x, pitch_inertia_ratio the trunk mass
+    for name, value in sorted(values.items(), key=lambda kv: order.index(kv[0]) if kv[0] in order else len(order)):
         value = float(value)
         _validate_body_value(name, value)
         _apply(m, base, name, value)
@@ -392,4 +408,8 @@ def current_value(body: Body, name: str) -> float:
         return float(m.pair_solref[0][0])
     if name == "contact_dampratio":
         return float(m.pair_solref[0][1])
+    if name == "fore_mass_fraction":
+        return float((m.body_ipos[body.trunk_body][0] / abs(m.body_pos[bid("LF_thigh")][0]) + 1.0) / 2.0)
+    if name == "pitch_inertia_ratio":
+        return float(m.body_inertia[body.trunk_body][1] / _box_pitch_inertia(m, body))
     raise BodyError(f"unknown body parameter {name!r}; known: {', '.join(BODY_PARAMETERS)}")

@@ -1,0 +1,279 @@
+"""The one-body campaign (issue 21): a body, a speed schedule and one k2 for the whole headline.
+
+Co-searches, with CMA-ES (pycma) in the unit cube, on the MuJoCo C engine:
+
+- the body: the seven body parameters of the earlier campaigns (trunk, thigh and shank mass, hip
+  spacing, thigh length, foot contact time constant and damping) and two new ones, the trunk's
+  fore/hind mass distribution (``fore_mass_fraction``) and pitch inertia (``pitch_inertia_ratio``);
+  the leg's length is ``thigh_length`` (the linear joint's length is the controller's l_d);
+- the speed schedule: knots at 0.3, 0.7, 1.1 (Table 1, fixed), 1.5 and 1.9 m/s; at each searched
+  knot each of the seven speed parameters moves a fraction of the way from its neighbour toward
+  the end of its range in its seed direction (a)-(e), so every schedule is monotone by
+  construction (:func:`schedule_of`);
+- one k2 for every speed.
+
+Objective: :mod:`quadgait.headline` (the sum of its constraint values; 0 is the whole headline).
+
+Stages, all resumable (rerun the same command after any stop):
+
+1. **screen**: ``--islands`` independent CMA-ES runs (each from its own start: the gallop body with
+   its schedule, the bundled body with its schedule, and the wide campaign's body), each generation
+   of all islands run as one batch; 8 s runs, the last 4 s analysed, ``--screen-starts`` starts,
+   ``--commands`` commands. Every run is kept in ``<out>/screen/runs-<round>.parquet``, every
+   candidate's constraint vector in ``<out>/screen/candidates-<round>.parquet``.
+2. **confirm**: the ``--confirm`` best distinct candidates of the screen again with 12 s runs (the
+   last 8 s analysed) from ``--confirm-starts`` new starts: ``<out>/confirm.parquet``.
+
+``python experiments/headline_campaign.py --out runs/headline --rounds 56`` then
+``python experiments/headline_campaign.py --out runs/headline --report`` prints the front.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import pickle
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from quadgait import headline as hl
+from quadgait.body import current_value, default_body
+from quadgait.params import TABLE1
+from quadgait.resources import asset
+from quadgait.schedule import DIRECTIONS, SPEED_PARAMETERS, TABLE1_SPEED, SpeedSchedule, load_schedule
+
+BODY = {"trunk_mass": (0.8, 3.0), "thigh_mass": (0.08, 0.4), "shank_mass": (0.1, 0.6), "hip_x": (0.12, 0.26),
+        "thigh_length": (0.05, 0.14), "contact_timeconst": (0.008, 0.05), "contact_dampratio": (0.7, 2.5),
+        "fore_mass_fraction": (0.35, 0.7), "pitch_inertia_ratio": (0.4, 3.0)}
+K2_RANGE = (0.02, 0.3)
+# Each speed parameter's range: (slow end, fast end), Table 1 between them.
+ENDS = {"descending_drive": (1.2, 2.8), "rise_time": (0.09, 0.025), "hip_target_stance": (-0.2, -1.3),
+        "hip_kp_stance": (3.0, 18.0), "knee_kp_stance": (1200.0, 3500.0), "knee_target_swing": (0.12, 0.03),
+        "knee_kp_swing": (1000.0, 3500.0)}
+SLOW_KNOTS = (0.7, 0.3)  # from Table 1 down
+FAST_KNOTS = (1.5, 1.9)  # from Table 1 up
+NAMES = ([*BODY, "load_feedback_gain"]
+         + [f"{p}@{v}" for v in (*SLOW_KNOTS, *FAST_KNOTS) for p in SPEED_PARAMETERS])
+
+
+def schedule_of(u: np.ndarray) -> SpeedSchedule:
+    """The schedule of a unit vector's knot part (28 values: 7 parameters x 4 knots, slow then fast)."""
+    u = np.asarray(u, float).reshape(4, len(SPEED_PARAMETERS))
+    knots = {TABLE1_SPEED: {p: float(getattr(TABLE1, p)) for p in SPEED_PARAMETERS}}
+    for side, speeds, rows in (("slow", SLOW_KNOTS, u[:2]), ("fast", FAST_KNOTS, u[2:])):
+        prev = knots[TABLE1_SPEED]
+        for v, row in zip(speeds, rows):
+            end = {p: ENDS[p][0 if side == "slow" else 1] for p in SPEED_PARAMETERS}
+            knots[v] = {p: prev[p] + float(f) * (end[p] - prev[p]) for p, f in zip(SPEED_PARAMETERS, row)}
+            prev = knots[v]
+    speeds = sorted(knots)
+    return SpeedSchedule(speeds=tuple(speeds), values={p: tuple(knots[v][p] for v in speeds) for p in SPEED_PARAMETERS},
+                         source="<campaign>").validate()
+
+
+def unit_of_schedule(schedule: SpeedSchedule) -> np.ndarray:
+    """The knot part of the unit vector closest to ``schedule`` (held constant beyond its ends)."""
+    out, at = [], {v: {p: float(np.interp(v, schedule.speeds, schedule.values[p])) for p in SPEED_PARAMETERS}
+                   for v in (*SLOW_KNOTS, *FAST_KNOTS)}
+    for side, speeds in (("slow", SLOW_KNOTS), ("fast", FAST_KNOTS)):
+        prev = {p: float(getattr(TABLE1, p)) for p in SPEED_PARAMETERS}
+        for v in speeds:
+            row = []
+            for p in SPEED_PARAMETERS:
+                end = ENDS[p][0 if side == "slow" else 1]
+                f = (at[v][p] - prev[p]) / (end - prev[p]) if end != prev[p] else 0.0
+                row.append(float(np.clip(f, 0.0, 1.0)))
+                prev = {**prev, p: prev[p] + row[-1] * (end - prev[p])}
+            out.extend(row)
+    return np.asarray(out)
+
+
+def decode(u: np.ndarray) -> tuple[dict[str, float], dict[str, float], SpeedSchedule]:
+    """(body values, model values, schedule) of a unit vector."""
+    nb = len(BODY)
+    body = {n: lo + float(x) * (hi - lo) for x, (n, (lo, hi)) in zip(u[:nb], BODY.items())}
+    k2 = K2_RANGE[0] + float(u[nb]) * (K2_RANGE[1] - K2_RANGE[0])
+    return body, {"load_feedback_gain": k2}, schedule_of(u[nb + 1:])
+
+
+def _unit_body(values: dict[str, float]) -> list[float]:
+    base = default_body()
+    out = []
+    for n, (lo, hi) in BODY.items():
+        v = values.get(n, current_value(base, n))
+        out.append(float(np.clip((v - lo) / (hi - lo), 0, 1)))
+    return out
+
+
+def starts_points() -> list[tuple[str, np.ndarray]]:
+    """The islands' starting points: known bodies with their schedules, k2 = 0.08."""
+    k2 = (0.08 - K2_RANGE[0]) / (K2_RANGE[1] - K2_RANGE[0])
+    gallop = load_schedule(asset("speed_schedule_gallop.toml"))
+    bundled = load_schedule(asset("speed_schedule.toml"))
+    wide = json.loads(Path(__file__).resolve().parents[1].joinpath("docs/gallery/campaign_wide.json").read_text())
+    wide_body = {k: v for k, v in wide["best"]["values"].items() if k in BODY}
+    return [("gallop", np.asarray([*_unit_body(dict(gallop.body)), k2, *unit_of_schedule(gallop)])),
+            ("bundled", np.asarray([*_unit_body({}), k2, *unit_of_schedule(bundled)])),
+            ("wide", np.asarray([*_unit_body(wide_body), k2, *unit_of_schedule(gallop)]))]
+
+
+def _atomic(path: Path, write) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    write(tmp)
+    tmp.replace(path)
+
+
+def run_candidates(unit: np.ndarray, headline: hl.Headline, seeds, duration: float, window: float,
+                   engine: str = "mujoco"):
+    """Runs and constraint vectors of candidates [n, len(NAMES)]."""
+    decoded = [decode(u) for u in unit]
+    sets = hl.design([d[2] for d in decoded], [d[1] for d in decoded], [d[0] for d in decoded], headline, seeds)
+    runs = hl.evaluate(sets, duration=duration, window=window, engine=engine, chunk=256)
+    cons = hl.constraints(runs, headline)
+    return runs, cons
+
+
+def screen(args) -> None:
+    import cma
+
+    from quadgait.search import _Randn
+
+    out = Path(args.out) / "screen"
+    out.mkdir(parents=True, exist_ok=True)
+    headline = hl.Headline(commands=args.commands, starts=args.screen_starts)
+    state_path = out / "state.pkl"
+    settings = {"islands": args.islands, "population": args.population, "sigma": args.sigma, "seed": args.seed,
+                "commands": args.commands, "starts": args.screen_starts, "duration": 8.0, "window": 4.0,
+                "body": BODY, "k2": K2_RANGE, "ends": ENDS, "knots": [*SLOW_KNOTS, *FAST_KNOTS]}
+    if state_path.exists():
+        state = pickle.loads(state_path.read_bytes())
+        if state["settings"] != json.loads(json.dumps(settings)):
+            raise SystemExit(f"{out} holds a screen with other settings; use another --out")
+    else:
+        points = starts_points()[: args.islands]
+        es = []
+        for i, (_, x0) in enumerate(points):
+            e = cma.CMAEvolutionStrategy(list(x0), args.sigma, {"bounds": [0, 1], "popsize": args.population,
+                                                              "randn": _Randn(args.seed + i), "seed": args.seed + 1,
+                                                              "verbose": -9})
+            e.inject([x0], force=True)
+            es.append(e)
+        state = {"settings": json.loads(json.dumps(settings)), "es": es, "round": 0, "runs": 0, "wall_s": 0.0,
+                 "islands": [p[0] for p in points]}
+        _atomic(out / "settings.json", lambda p: p.write_text(json.dumps(settings, indent=1)))
+    while state["round"] < args.rounds:
+        g = state["round"]
+        t0 = time.perf_counter()
+        units = [np.clip(np.asarray(e.ask()), 0, 1) for e in state["es"]]
+        unit = np.vstack(units)
+        seeds = np.random.SeedSequence([args.seed, g]).generate_state(headline.starts).astype(np.int64)
+        runs, cons = run_candidates(unit, headline, seeds, 8.0, 4.0)
+        scores = cons["score"].to_numpy()
+        for i, e in enumerate(state["es"]):
+            e.tell(list(units[i]), list(scores[i * args.population:(i + 1) * args.population]))
+        cons.insert(0, "round", g)
+        cons.insert(1, "island", np.repeat(state["islands"], args.population))
+        for j, n in enumerate(NAMES):
+            cons[n] = unit[:, j]
+        runs.insert(0, "round", g)
+        wall = time.perf_counter() - t0
+        _atomic(out / f"runs-{g:04d}.parquet", lambda p: runs.to_parquet(p, index=False))
+        _atomic(out / f"candidates-{g:04d}.parquet", lambda p: cons.to_parquet(p, index=False))
+        state = {**state, "round": g + 1, "runs": state["runs"] + len(runs), "wall_s": state["wall_s"] + wall}
+        _atomic(state_path, lambda p: p.write_bytes(pickle.dumps(state)))
+        best = cons.sort_values("score").iloc[0]
+        print(f"round {g}: {len(runs)} runs in {wall:.0f} s (total {state['runs']} runs, {state['wall_s'] / 60:.1f} "
+              f"min); best {best['score']:.3f} ({best['island']}, {best['met']}/9 met); island bests "
+              + ", ".join(f"{isl} {cons[cons.island == isl]['score'].min():.3f}" for isl in state["islands"]),
+              flush=True)
+
+
+def screened(out: Path) -> pd.DataFrame:
+    files = sorted((out / "screen").glob("candidates-*.parquet"))
+    return pd.concat([pd.read_parquet(f) for f in files], ignore_index=True) if files else pd.DataFrame()
+
+
+def confirm(args) -> None:
+    out = Path(args.out)
+    path = out / "confirm.parquet"
+    done = pd.read_parquet(path) if path.exists() else pd.DataFrame()
+    cand = screened(out).sort_values("score")
+    cand = cand.drop_duplicates(subset=NAMES).head(args.confirm).reset_index(drop=True)
+    headline = hl.Headline(commands=args.commands, starts=args.confirm_starts)
+    seeds = np.random.SeedSequence([args.seed, 10**6]).generate_state(headline.starts).astype(np.int64)
+    rows = [done] if len(done) else []
+    start = len(done) // 1
+    for i in range(start, len(cand), args.confirm_batch):
+        part = cand.iloc[i:i + args.confirm_batch]
+        t0 = time.perf_counter()
+        runs, cons = run_candidates(part[NAMES].to_numpy(), headline, seeds, 12.0, 8.0)
+        cons.insert(0, "screen_round", part["round"].to_numpy())
+        cons.insert(1, "screen_score", part["score"].to_numpy())
+        cons.insert(2, "island", part["island"].to_numpy())
+        for n in NAMES:
+            cons[n] = part[n].to_numpy()
+        runs.insert(0, "confirm_index", i + runs["candidate"].to_numpy())
+        _atomic(out / f"confirm-runs-{i:04d}.parquet", lambda p: runs.to_parquet(p, index=False))
+        rows.append(cons)
+        table = pd.concat(rows, ignore_index=True)
+        _atomic(path, lambda p: table.to_parquet(p, index=False))
+        print(f"confirm {i + len(part)}/{len(cand)}: {len(runs)} runs of 12 s in {time.perf_counter() - t0:.0f} s; "
+              f"best {table['score'].min():.3f}", flush=True)
+
+
+def report(args) -> None:
+    out = Path(args.out)
+    cand = screened(out)
+    state = pickle.loads((out / "screen" / "state.pkl").read_bytes())
+    print(f"screen: {state['round']} rounds, {state['runs']} runs of 8 s, {state['wall_s'] / 60:.1f} min")
+    cols = list(hl.CONSTRAINTS)
+    for name, table in (("screen", cand), ("confirm", pd.read_parquet(out / "confirm.parquet")
+                                           if (out / "confirm.parquet").exists() else None)):
+        if table is None or not len(table):
+            continue
+        print(f"\n{name}: {len(table)} candidates; share meeting each constraint:")
+        print("  " + ", ".join(f"{c} {table[c + '_met'].mean():.2f}" for c in cols))
+        best = table.sort_values("score").head(args.top)
+        print(best[["score", "met", *cols]].round(3).to_string())
+        front = _front(table[cols].to_numpy())
+        print(f"non-dominated constraint vectors: {len(front)}")
+
+
+def _front(values: np.ndarray) -> np.ndarray:
+    keep = []
+    for i, v in enumerate(values):
+        dominated = np.any(np.all(values <= v, axis=1) & np.any(values < v, axis=1))
+        if not dominated:
+            keep.append(i)
+    return np.asarray(keep)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default="runs/headline")
+    ap.add_argument("--rounds", type=int, default=56, help="Screen generations (each: every island's population).")
+    ap.add_argument("--islands", type=int, default=3)
+    ap.add_argument("--population", type=int, default=16)
+    ap.add_argument("--sigma", type=float, default=0.15)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--commands", type=int, default=8)
+    ap.add_argument("--screen-starts", type=int, default=1)
+    ap.add_argument("--confirm", type=int, default=30, help="Best distinct screened candidates to confirm.")
+    ap.add_argument("--confirm-starts", type=int, default=4)
+    ap.add_argument("--confirm-batch", type=int, default=6)
+    ap.add_argument("--report", action="store_true", help="Only print the screen's and confirmation's figures.")
+    ap.add_argument("--top", type=int, default=12)
+    args = ap.parse_args()
+    if args.report:
+        report(args)
+        return
+    screen(args)
+    confirm(args)
+    report(args)
+
+
+if __name__ == "__main__":
+    main()
