@@ -44,8 +44,9 @@ import numpy as np
 from quadgait.body import Body
 from quadgait.errors import QuadgaitError
 from quadgait.gait import GAIT_SOURCES, LEGS, source_columns
-from quadgait.search import (Vary, _atomic_pickle, _candidates_table, _start_point, parse_objective, prepare_output,
-                             score, spec_digest, spec_json)
+from quadgait.search import (CANDIDATE_OBJECTIVES, Vary, _atomic_pickle, _candidates_table, _check_headline,
+                             _evaluate_headline, _start_point, parse_objective, prepare_output, score, spec_digest,
+                             spec_json)
 from quadgait.sweep import Axis, SweepSpec, run_chunk, write_atomic
 
 __all__ = ["AtlasSpec", "AtlasError", "AtlasReport", "run_atlas", "read_elites", "family", "coverage_plot"]
@@ -96,6 +97,7 @@ class AtlasSpec:
     swing_rule: str = "flexor_over_extensor"  # quadgait.cpg.SWING_RULES
     model: str | None = None
     start_values: tuple[tuple[str, float], ...] = ()  # start point (column, value); default: the base values
+    schedule: str | None = None  # the headline objective's speed schedule; None: the bundled one
 
     @property
     def population(self) -> int:
@@ -113,6 +115,13 @@ class AtlasSpec:
             raise AtlasError(str(e)) from None
         if self.gait_source not in GAIT_SOURCES:
             raise AtlasError(f"--gait-source must be one of {', '.join(GAIT_SOURCES)}, got {self.gait_source!r}")
+        if self.objective in CANDIDATE_OBJECTIVES:
+            try:
+                _check_headline(self)
+            except QuadgaitError as e:
+                raise AtlasError(str(e)) from None
+        elif self.schedule is not None:
+            raise AtlasError("--schedule is read by the headline objective only")
         for name, lo in (("generations", 1), ("emitters", 1), ("batch", 2), ("seeds", 1), ("speed_cells", 1),
                          ("lag_cells", 1)):
             if getattr(self, name) < lo:
@@ -194,7 +203,18 @@ def _summaries(spec: AtlasSpec, runs) -> dict[str, np.ndarray]:
 
 
 def evaluate(spec: AtlasSpec, unit: np.ndarray, generation: int, body: Body):
-    """Per-candidate summaries and the per-run table of one generation."""
+    """Per-candidate summaries and the per-run table of one generation.
+
+    With the headline objective a candidate is placed by its runs at the schedule's fastest
+    command with k2 = K (which fast gait, how fast), and its quality is minus its headline score.
+    """
+    if spec.objective in CANDIDATE_OBJECTIVES:
+        scores, runs = _evaluate_headline(spec, unit, generation)
+        top = runs["speed_command"].to_numpy() == runs.groupby("candidate")["speed_command"].transform("max").to_numpy()
+        summary = _summaries(spec, runs[(runs["arm"] == "K").to_numpy() & top].reset_index(drop=True))
+        summary["score_worst"], summary["objective"] = scores, -scores
+        runs.insert(0, "generation", generation)
+        return summary, runs
     sets = _candidates_table(spec, unit, generation)  # search's: the same starts for every candidate
     runs = run_chunk(spec.sweep_spec(), sets, body)
     runs["score"] = score(runs, spec.objective, spec.target, spec.gait_source)
@@ -327,7 +347,7 @@ def run_atlas(
         unit = np.clip(scheduler.ask(), 0.0, 1.0)
         summary, runs = evaluate(spec, unit, generation, body)
         ids = np.arange(len(evaluations), len(evaluations) + len(unit))
-        seeds = runs.groupby("candidate")["seed"].apply(list)
+        seeds = runs.groupby("candidate")["seed"].apply(lambda x: list(dict.fromkeys(x)))  # its starts, in order
         for c in range(len(unit)):
             evaluations.append({**{k: (v[c].item() if hasattr(v[c], "item") else v[c]) for k, v in summary.items()},
                                 "generation": generation, "seeds": [int(s) for s in seeds[c]]})
@@ -346,8 +366,13 @@ def run_atlas(
     if len(elites):
         coverage_plot(elites, spec, out / "coverage.png")
     grid = spec.grid()
+    per_candidate = spec.seeds
+    if spec.objective in CANDIDATE_OBJECTIVES:
+        from quadgait.headline import Headline
+
+        per_candidate = Headline(starts=spec.seeds).runs_per_candidate()
     return AtlasReport(out=out, generations_run=ran, generations_done=generation, cells_filled=len(elites),
-                       cells_total=int(np.prod(grid["cells"])), runs_evaluated=len(evaluations) * spec.seeds,
+                       cells_total=int(np.prod(grid["cells"])), runs_evaluated=len(evaluations) * per_candidate,
                        wall_s=time.perf_counter() - start,
                        gaits=elites["gait"].value_counts().to_dict() if len(elites) else {})
 

@@ -155,6 +155,77 @@ def run(assignments, params_file, duration, window, seed, start, dt, load_signal
 
 
 @cli.command()
+@click.option("--schedule", "schedule_file", metavar="FILE.toml", default=None,
+              help="Speed schedule (and its [body]) to check [the bundled speed_schedule.toml].")
+@click.option("--set", "assignments", multiple=True, metavar="NAME=VALUE",
+              help="k2 (the one gain for all speeds, K), another non-speed parameter or a body value. Repeatable.")
+@click.option("--params", "params_file", metavar="FILE.toml", help="Values from a parameter file ([params], [body]).")
+@click.option("--commands", type=int, default=8, show_default=True,
+              help="Speed commands evenly over the schedule's range (the 1.1 m/s knot is added).")
+@click.option("--starts", type=int, default=2, show_default=True, help="CPG starts per command and k2.")
+@click.option("--walk-commands", type=int, default=2, show_default=True, help="Slowest commands that must walk.")
+@click.option("--fast-commands", type=int, default=2, show_default=True,
+              help="Fastest commands that must canter or gallop.")
+@click.option("--seed", type=int, default=0, show_default=True, help="Seed of the CPG starts.")
+@click.option("--duration", type=float, default=12.0, show_default=True, help="Simulated seconds per run.")
+@click.option("--window", type=float, default=8.0, show_default=True, help="Final seconds analysed.")
+@click.option("--engine", type=click.Choice(ENGINE_CHOICES), default="mujoco", show_default=True, help=ENGINE_HELP)
+@click.option("--model", "model_file", metavar="FILE.xml", default=None, help="MJCF model [default: bundled].")
+@click.option("--json", "as_json", is_flag=True, help="Print the constraint row as one JSON object.")
+@click.option("--out", "out_file", metavar="RUNS.parquet", default=None, help="Also write every run's row here.")
+@click.option("--quiet", is_flag=True, help="No progress bar.")
+def headline(schedule_file, assignments, params_file, commands, starts, walk_commands, fast_commands, seed, duration,
+             window, engine, model_file, as_json, out_file, quiet) -> None:
+    """Check the paper's whole headline on a body, a schedule and one k2 (per-constraint breakdown).
+
+    Runs the schedule at --commands commands with k2 = K (--set k2=K, Table 1's 0.08 by default)
+    and with k2 = 0, from --starts CPG starts each, and Table 1 itself; prints each command's
+    footfall gaits and each constraint of quadgait.headline.CONSTRAINTS with its value and
+    whether it is met. Exit code 0 either way.
+    """
+    from tqdm import tqdm
+
+    from quadgait import headline as hl
+    from quadgait.schedule import default_schedule, load_schedule
+    from quadgait.summary import provenance
+
+    spec = hl.Headline(commands=commands, starts=starts, walk_commands=walk_commands,
+                       fast_commands=fast_commands).validate()
+    model_values, body_values = _cli_values(assignments, params_file)
+    schedule = load_schedule(schedule_file) if schedule_file else default_schedule()
+    clash = sorted(set(model_values) & set(schedule.values))
+    if clash:
+        raise QuadgaitError(f"{clash[0]} is set by the speed schedule; do not also --set it")
+    if out_file is not None and not out_file.endswith(".parquet"):
+        raise QuadgaitError(f"--out {out_file!r} must end in .parquet")
+    from quadgait import body as body_mod
+    from quadgait.sim import SimConfig
+
+    base = body_mod.load(model_file) if model_file else body_mod.default_body()
+    config = SimConfig(duration=duration, record_window=window, engine=engine).validate(base)
+    bar = tqdm(total=spec.runs_per_candidate(schedule), unit="run", disable=quiet, file=sys.stderr, desc="headline",
+               dynamic_ncols=True)
+    runs, row = hl.check(schedule, model_values, body_values, spec, seed=seed, duration=duration, window=window,
+                         engine=engine, model_file=model_file, on_chunk=bar.update)
+    bar.close()
+    if out_file is not None:
+        runs.to_parquet(out_file, index=False)
+    if as_json:
+        doc = {k: (v.item() if hasattr(v, "item") else v) for k, v in row.items()}
+        doc["provenance"] = provenance(base, config)
+        click.echo(json.dumps(doc))
+        return
+    k2 = model_values.get("load_feedback_gain", None)
+    from quadgait.params import TABLE1
+
+    click.echo(f"quadgait {__version__}: headline of {schedule.source} ({'its [body]' if schedule.body else 'the bundled body'}"
+               f"{', with ' + ', '.join(f'{k}={v:g}' for k, v in body_values.items()) if body_values else ''}); "
+               f"K = {TABLE1.load_feedback_gain if k2 is None else k2:g}; {starts} start{'s' if starts != 1 else ''}, seed {seed}, engine {engine}, "
+               f"{duration:g} s, last {window:g} s analysed")
+    click.echo(hl.breakdown(runs, spec))
+
+
+@cli.command()
 @click.option("--axis", "axis_texts", multiple=True, metavar="NAME=LO:HI:N|V1,V2,...",
               help="A swept parameter (model or body), e.g. --axis k2=0:0.12:13 or --axis s=1.4,1.6. Repeatable.")
 @click.option("--set", "assignments", multiple=True, metavar="NAME=VALUE", help="A fixed override. Repeatable.")
@@ -553,7 +624,7 @@ def _by_generation(run, total: int, desc: str, quiet: bool, postfix, out_dir):
               help="A searched parameter (model or body) with its bounds. Repeatable.")
 @click.option("--objective", default="speed", show_default=True,
               help="What to minimise: speed, gait, pattern, cot, max_speed, regular, or a sum such as "
-                   "speed+regular or speed:1.5+pattern:canter.")
+                   "speed+regular or speed:1.5+pattern:canter; or headline (the whole headline along --schedule).")
 @click.option("--target", default=None,
               help="Speed in m/s (speed, cot), a gait name (gait) or a gait or family name (pattern: canter, ...).")
 @click.option("--gait-source", type=click.Choice(GAIT_SOURCE_CHOICES), default="footfall", show_default=True,
@@ -570,17 +641,19 @@ def _by_generation(run, total: int, desc: str, quiet: bool, postfix, out_dir):
               help="Score of a candidate over its starts.")
 @click.option("--seed", type=int, default=0, show_default=True)
 @click.option("--sigma", type=float, default=0.25, show_default=True, help="Initial step, fraction of each range.")
+@click.option("--schedule", "schedule_file", metavar="FILE.toml", default=None,
+              help="The headline objective's speed schedule (and its [body]) [the bundled speed_schedule.toml].")
 @_run_options("search")
 def search(vary_texts, objective, target, gait_source, generations, population, seeds, method, learning_rate, holdout,
-           aggregate, seed, sigma, assignments, params_file, duration, window, start, load_signal, swing_rule,
-           model_file, engine, out_dir, overwrite, quiet) -> None:
+           aggregate, seed, sigma, schedule_file, assignments, params_file, duration, window, start, load_signal,
+           swing_rule, model_file, engine, out_dir, overwrite, quiet) -> None:
     """CMA-ES (or OpenAI-ES) search over parameters; the best set is written to OUT/best.toml."""
     from quadgait import search as se
     from quadgait.cache import enable_compilation_cache
 
     spec = se.SearchSpec(
         aggregate=aggregate, generations=generations, population=population, method=method,
-        learning_rate=learning_rate, holdout=holdout,
+        learning_rate=learning_rate, holdout=holdout, schedule=schedule_file,
         **_explore_settings(vary_texts, assignments, params_file, duration, window, objective=objective, target=target,
                             gait_source=gait_source, seeds=seeds, seed=seed, sigma=sigma, start=start,
                             load_signal=load_signal, swing_rule=swing_rule, model=model_file, engine=engine),
@@ -602,7 +675,7 @@ def search(vary_texts, objective, target, gait_source, generations, population, 
               help="A searched parameter (model or body) with its bounds. Repeatable.")
 @click.option("--objective", default="regular", show_default=True,
               help="What makes a cell's elite (lower is better, as in search): regular, pattern, or a sum such as "
-                   "regular+pattern:canter.")
+                   "regular+pattern:canter; or headline (placed by the fastest command of --schedule).")
 @click.option("--target", default=None, help="Target of the objective where it needs one.")
 @click.option("--gait-source", type=click.Choice(GAIT_SOURCE_CHOICES), default="footfall", show_default=True,
               help="Which gait the objective, the agreement and the elite table read.")
@@ -616,9 +689,11 @@ def search(vary_texts, objective, target, gait_source, generations, population, 
               help="Measured-speed axis of the archive: range in m/s and number of cells.")
 @click.option("--lag-cells", type=int, default=10, show_default=True,
               help="Cells of the fore lag (RF-LF) and hind lag (RH-LH) axes over one stride.")
+@click.option("--schedule", "schedule_file", metavar="FILE.toml", default=None,
+              help="The headline objective's speed schedule (and its [body]) [the bundled speed_schedule.toml].")
 @_run_options("atlas")
 def atlas(vary_texts, objective, target, gait_source, generations, emitters, batch, seeds, seed, sigma, speed_range,
-          lag_cells, assignments, params_file, duration, window, start, load_signal, swing_rule, model_file, engine,
+          lag_cells, schedule_file, assignments, params_file, duration, window, start, load_signal, swing_rule, model_file, engine,
           out_dir, overwrite, quiet) -> None:
     """Gait atlas: a quality-diversity search (CMA-MAE, ribs) for the gaits at each speed."""
     from quadgait import atlas as at
@@ -633,7 +708,7 @@ def atlas(vary_texts, objective, target, gait_source, generations, emitters, bat
         raise QuadgaitError(f"--speed {speed_range!r}: expected LO:HI:N, e.g. 0:3:15") from None
     spec = at.AtlasSpec(
         generations=generations, emitters=emitters, batch=batch, speed_low=low, speed_high=high, speed_cells=cells,
-        lag_cells=lag_cells,
+        lag_cells=lag_cells, schedule=schedule_file,
         **_explore_settings(vary_texts, assignments, params_file, duration, window, objective=objective, target=target,
                             gait_source=gait_source, seeds=seeds, seed=seed, sigma=sigma, start=start,
                             load_signal=load_signal, swing_rule=swing_rule, model=model_file, engine=engine),

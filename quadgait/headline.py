@@ -34,7 +34,7 @@ from quadgait.params import TABLE1
 from quadgait.schedule import SPEED_PARAMETERS, TABLE1_SPEED, SpeedSchedule
 
 __all__ = ["Headline", "HeadlineError", "CONSTRAINTS", "gait_family", "commands", "design", "evaluate",
-           "constraints", "breakdown"]
+           "constraints", "breakdown", "check", "start_seeds"]
 
 K2 = "load_feedback_gain"
 WALK, TROT, FAST = ("walk",), ("trot",), ("canter", "gallop_transverse")
@@ -83,8 +83,11 @@ class Headline:
             raise HeadlineError("the trot's speed tolerance must be positive")
         return self
 
-    def runs_per_candidate(self) -> int:
-        return (self.commands + 1) * 2 * self.starts + self.starts
+    def runs_per_candidate(self, schedule: SpeedSchedule | None = None) -> int:
+        """Runs of one candidate: both arms at every command, and Table 1 (without ``schedule``:
+        counting the 1.1 m/s knot as an added command)."""
+        n = len(commands(schedule, self.commands)) if schedule is not None else self.commands + 1
+        return n * 2 * self.starts + self.starts
 
 
 def gait_family(name: str) -> str:
@@ -154,9 +157,10 @@ def design(schedules: Sequence[SpeedSchedule], models: Sequence[Mapping[str, flo
 
 
 def evaluate(sets, *, duration: float = 8.0, window: float = 4.0, engine: str = "mujoco", chunk: int = 256,
-             model: str | None = None, on_chunk=None):
+             model: str | None = None, on_chunk=None, **settings: Any):
     """Simulate the runs of :func:`design` (in chunks of at most ``chunk``) and return their
-    gait-analysis rows (:func:`quadgait.summary.to_frame`) with the design's columns kept."""
+    gait-analysis rows (:func:`quadgait.summary.to_frame`) with the design's columns kept.
+    ``settings``: other :class:`quadgait.sweep.SweepSpec` fields (``start``, ``load_signal``, ``swing_rule``)."""
     import pandas as pd
 
     from quadgait.body import BODY_PARAMETERS
@@ -169,7 +173,7 @@ def evaluate(sets, *, duration: float = 8.0, window: float = 4.0, engine: str = 
                  + [Axis(b, "body", None, 0.0, 1.0) for b in body_cols])
     size = min(int(chunk), len(sets))
     spec = SweepSpec(axes=axes, sampling="random", samples=1, duration=duration, window=window, engine=engine,
-                     chunk=size, model=model)
+                     chunk=size, model=model, **settings)
     body = spec.body()
     parts = []
     for i in range(0, len(sets), size):
@@ -313,3 +317,22 @@ def breakdown(runs, headline: Headline = Headline()) -> str:
     lines.append(f"score {row['score']:.3f}; {row['met']} of {len(CONSTRAINTS)} constraints met; "
                  f"{'the whole headline' if row['passes'] else 'not the whole headline'}")
     return "\n".join(lines)
+
+
+def start_seeds(seed: int, starts: int) -> np.ndarray:
+    """The CPG start seeds of a headline check: ``starts`` from ``numpy.random.SeedSequence(seed)``."""
+    if not (0 <= int(seed) < 2**32):
+        raise HeadlineError(f"--seed must be in [0, 2**32), got {seed}")
+    return np.random.SeedSequence(int(seed)).generate_state(starts).astype(np.int64)
+
+
+def check(schedule: SpeedSchedule, model: Mapping[str, float] | None = None, body: Mapping[str, float] | None = None,
+          headline: Headline = Headline(), *, seed: int = 0, duration: float = 12.0, window: float = 8.0,
+          engine: str = "mujoco", model_file: str | None = None, on_chunk=None):
+    """One candidate's headline: its runs and its constraint row. ``body`` defaults to the
+    schedule's own ([body] of its file); ``model`` holds k2 and any other non-speed values."""
+    body_values = {**dict(schedule.body), **dict(body or {})}
+    sets = design([schedule], [dict(model or {})], [body_values], headline, start_seeds(seed, headline.starts))
+    runs = evaluate(sets, duration=duration, window=window, engine=engine, chunk=64, model=model_file,
+                    on_chunk=on_chunk)
+    return runs, constraints(runs, headline).iloc[0]

@@ -160,20 +160,33 @@ def max_speed_objective(table, target) -> np.ndarray:
     return -speed + IRREGULAR_PENALTY * _irregular(table) + FELL_PENALTY * _fell(table)
 
 
+# Objectives that score a candidate as a whole from runs of their own (not one score per run).
+CANDIDATE_OBJECTIVES: dict[str, str] = {
+    "headline": "the paper's whole headline along --schedule with one k2 (quadgait.headline): walks slow, trot at "
+                "1.1 m/s, canters and gallops fast, and with k2 = 0 a trot everywhere; the sum of its constraints",
+}
+
+
 def parse_objective(text: str, target: Any = None) -> list[tuple[str, Any]]:
     """Components of an objective: ``"speed"``, ``"speed+regular"``, ``"speed:1.5+gait:trot"``.
 
     The score is the sum of the components'. A component's target is given after a colon,
-    else ``target`` (``--target``) is used.
+    else ``target`` (``--target``) is used. ``"headline"`` (:data:`CANDIDATE_OBJECTIVES`)
+    stands alone.
     """
     parts = [p.strip() for p in str(text).split("+")]
+    if str(text).strip() in CANDIDATE_OBJECTIVES:
+        return [(str(text).strip(), None)]
+    whole = sorted({p.partition(":")[0] for p in parts} & set(CANDIDATE_OBJECTIVES))
+    if whole:
+        raise SearchError(f"the {whole[0]} objective scores a candidate as a whole; it cannot be summed with others")
     if not parts or any(not p for p in parts):
         raise SearchError(f"malformed objective {text!r}; e.g. speed, speed+regular, speed:1.5+gait:trot")
     out = []
     for p in parts:
         name, sep, own = p.partition(":")
         if name not in OBJECTIVES:
-            raise SearchError(f"unknown objective {name!r}; known: {', '.join(OBJECTIVES)}")
+            raise SearchError(f"unknown objective {name!r}; known: {', '.join([*OBJECTIVES, *CANDIDATE_OBJECTIVES])}")
         t: Any = own if sep else target
         if OBJECTIVES[name][2]:
             if t is None or t == "":
@@ -218,6 +231,8 @@ def gait_view(table, gait_source: str = "footfall"):
 def score(table, objective_text: str, target: Any = None, gait_source: str = "footfall") -> np.ndarray:
     """The summed score of an objective (see :func:`parse_objective`) for each row of a result
     table, reading the gait of ``gait_source`` (``"footfall"`` or ``"cpg"``)."""
+    if str(objective_text).strip() in CANDIDATE_OBJECTIVES:
+        raise SearchError(f"the {objective_text} objective scores candidates, not single runs (quadgait.headline)")
     view = gait_view(table, gait_source)
     return sum(OBJECTIVES[name][0](view, t) for name, t in parse_objective(objective_text, target))
 
@@ -286,6 +301,7 @@ class SearchSpec:
     gait_source: str = "footfall"  # which gait the objective reads (GAIT_SOURCES)
     model: str | None = None
     start_values: tuple[tuple[str, float], ...] = ()  # start point (column, value); default: the base values
+    schedule: str | None = None  # the headline objective's speed schedule; None: the bundled one
 
     def validate(self) -> SearchSpec:
         if not self.vary:
@@ -296,6 +312,10 @@ class SearchSpec:
         parse_objective(self.objective, self.target)
         if self.gait_source not in GAIT_SOURCES:
             raise SearchError(f"--gait-source must be one of {', '.join(GAIT_SOURCES)}, got {self.gait_source!r}")
+        if self.objective == "headline":
+            _check_headline(self)
+        elif self.schedule is not None:
+            raise SearchError("--schedule is read by the headline objective only")
         if self.method not in METHODS:
             raise SearchError(f"--method must be one of {', '.join(METHODS)}, got {self.method!r}")
         if self.method == "openai-es" and (self.population < 3 or self.population % 2 == 0):
@@ -340,6 +360,19 @@ class SearchSpec:
 
     def digest(self, body: Body) -> str:
         return spec_digest(self, body)
+
+
+def _check_headline(spec) -> None:
+    """The headline objective's own refusals: footfall gaits only, no speed parameter varied or fixed."""
+    from quadgait.schedule import SPEED_PARAMETERS, default_schedule, load_schedule
+
+    if spec.gait_source != "footfall":
+        raise SearchError("the headline objective reads the footfall gait; drop --gait-source cpg")
+    named = [v.column for v in spec.vary] + [c for c, _ in spec.overrides]
+    clash = [c for c in named if c in SPEED_PARAMETERS]
+    if clash:
+        raise SearchError(f"{clash[0]} is set by the headline's speed schedule; do not also vary or set it")
+    load_schedule(spec.schedule) if spec.schedule else default_schedule()
 
 
 def spec_json(spec) -> dict[str, Any]:
@@ -519,6 +552,8 @@ def evaluate(spec: SearchSpec, unit: np.ndarray, generation: int, body: Body, st
     shape (population x seeds), so no new shape is compiled."""
     import pandas as pd
 
+    if spec.objective in CANDIDATE_OBJECTIVES:
+        return _evaluate_headline(spec, unit, generation, starts)
     sets = _candidates_table(spec, unit, generation, starts)
     sweep_spec = spec.sweep_spec()
     parts = [run_chunk(sweep_spec, sets.iloc[i:i + sweep_spec.chunk], body)
@@ -529,6 +564,32 @@ def evaluate(spec: SearchSpec, unit: np.ndarray, generation: int, body: Body, st
     grouped = table.groupby("candidate")["score"]
     scores = (grouped.max() if spec.aggregate == "worst" else grouped.mean()).to_numpy()
     return scores, table
+
+
+def _evaluate_headline(spec: SearchSpec, unit: np.ndarray, generation: int, starts: np.ndarray | None = None):
+    """The headline objective (:mod:`quadgait.headline`): each candidate's own runs along the
+    schedule (with k2 = K and 0, from the generation's ``seeds`` starts), scored as a whole."""
+    from quadgait import headline as hl
+    from quadgait.schedule import default_schedule, load_schedule
+
+    schedule = load_schedule(spec.schedule) if spec.schedule else default_schedule()
+    if starts is None:
+        starts = np.random.SeedSequence([spec.seed, generation]).generate_state(spec.seeds)
+    starts = np.asarray(starts).astype(np.int64)
+    headline = hl.Headline(starts=len(starts))
+    n = len(unit)
+    values = [_values(spec, u) for u in unit]
+    models = [{**dict(spec.overrides), **{k: v for k, v in vals.items() if k in PARAMETER_INFO}} for vals in values]
+    bodies = [{**dict(schedule.body), **dict(spec.body_overrides), **{k: v for k, v in vals.items()
+                                                                     if k in BODY_PARAMETERS}} for vals in values]
+    sets = hl.design([schedule] * n, models, bodies, headline, starts)
+    runs = hl.evaluate(sets, duration=spec.duration, window=spec.window, engine=spec.engine,
+                       chunk=min(len(sets), 256), model=spec.model, start=spec.start, load_signal=spec.load_signal,
+                       swing_rule=spec.swing_rule)
+    table = hl.constraints(runs, headline)
+    scores = table["score"].to_numpy()
+    runs["score"] = scores[runs["candidate"].to_numpy()]
+    return scores, runs
 
 
 def _atomic_pickle(path: Path, obj: Any) -> None:
@@ -655,4 +716,6 @@ def _write_best(out: Path, spec: SearchSpec, values: dict[str, float], best: dic
         "generation": generation,
         "quadgait": __version__,
     }
+    if spec.objective in CANDIDATE_OBJECTIVES:
+        meta["schedule"] = spec.schedule or "speed_schedule.toml"
     write_params(out / "best.toml", model, body, meta)
