@@ -57,7 +57,9 @@ import numpy as np
 import pandas as pd
 
 import quadgait as qg
-from quadgait import heatmap, plot, search, summary, sweep
+from quadgait.viz import heatmap, plot
+from quadgait.workflows import search, sweep
+from quadgait.analysis import summary
 
 DURATION = float(os.environ.get("QUADGAIT_TUTORIAL_DURATION", "8"))  # s simulated per set
 WINDOW = DURATION / 2  # the last half is recorded and analysed (the first half lets the CPGs settle)

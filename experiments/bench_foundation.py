@@ -13,8 +13,8 @@ import time
 
 import numpy as np
 
-from quadgait import params as P
-from quadgait.sim import SimConfig, simulate
+from quadgait.engines.simulate import SimConfig, simulate
+from quadgait.model import params as P
 
 
 def main() -> None:

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import argparse
 
-from quadgait import search as se
+from quadgait.workflows import search as se
 
 BOUNDS = {
     "trunk_mass": (1.0, 4.0),

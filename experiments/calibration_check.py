@@ -12,10 +12,10 @@ from pathlib import Path
 
 import numpy as np
 
-from quadgait import params as P
+from quadgait.analysis.summary import to_frame
 from quadgait.body import default_body
-from quadgait.sim import SimConfig, simulate
-from quadgait.summary import to_frame
+from quadgait.engines.simulate import SimConfig, simulate
+from quadgait.model import params as P
 
 
 def main() -> None:

@@ -8,7 +8,7 @@ the CPG's swing phases), then:
    in the CPG's rhythm: contacts inside a CPG stance / entirely inside a CPG swing = scuffs; gaps
    inside one CPG stance = stutters / gaps that hold a CPG swing) -> docs/contact_durations.png;
 2. a sensitivity table: how many sets change name (footfall gait, CPG gait, quality flag) when
-   each threshold of quadgait.gait moves by -50 % / +50 % -> docs/gait_thresholds.csv;
+   each threshold of quadgait.analysis.gait moves by -50 % / +50 % -> docs/gait_thresholds.csv;
 3. the gait counts of both maps with today's thresholds, both gaits -> printed.
 
 Usage: python experiments/contact_quality.py [--engine mjx|mujoco] [--collect-only]
@@ -29,7 +29,7 @@ DOCS = ROOT / "docs"
 
 
 def _specs(engine: str):
-    from quadgait import sweep as sw
+    from quadgait.workflows import sweep as sw
 
     settings, axes, model, body = sw.spec_from_file(sw.DEMO_SWEEP)
     demo = sw.SweepSpec(axes=tuple(axes), overrides=tuple(sorted(model.items())),
@@ -41,8 +41,8 @@ def _specs(engine: str):
 
 def collect(name: str, spec) -> dict:
     """Recordings of every set of a sweep (cached in experiments/_data/<name>_<engine>.npz)."""
-    from quadgait import sweep as sw
-    from quadgait.sim import simulate
+    from quadgait.engines.simulate import simulate
+    from quadgait.workflows import sweep as sw
 
     path = DATA / f"{name}_{spec.engine}.npz"
     if path.exists():
@@ -73,7 +73,7 @@ def collect(name: str, spec) -> dict:
 
 
 def _analyze(d, thresholds=None):
-    from quadgait import gait as G
+    from quadgait.analysis import gait as G
 
     th = thresholds or G.THRESHOLDS
     return G.analyze(d["contact"], float(d["dt"]), swing=d["swing"], fell=d["fell"], thresholds=th)
@@ -82,7 +82,7 @@ def _analyze(d, thresholds=None):
 def durations(d) -> dict:
     """Run durations (ms) of one map: raw contacts and gaps, raw CPG phases, and the debounced
     contacts and gaps split by where they lie in the (debounced) CPG rhythm."""
-    from quadgait import gait as G
+    from quadgait.analysis import gait as G
 
     dt = float(d["dt"])
     ok = ~d["fell"]
@@ -110,7 +110,7 @@ def durations(d) -> dict:
 def plot_distributions(data, path):
     from matplotlib.figure import Figure
 
-    from quadgait import gait as G
+    from quadgait.analysis import gait as G
 
     fig = Figure(figsize=(11, 9), layout="constrained")
     axes = fig.subplots(3, 2).ravel()
@@ -168,7 +168,7 @@ def sensitivity(data):
     """Sets whose names change when each threshold moves by -50 % / +50 %."""
     import pandas as pd
 
-    from quadgait import gait as G
+    from quadgait.analysis import gait as G
 
     base = {name: _analyze(d) for name, d in data.items()}
     rows = []
@@ -193,7 +193,7 @@ def sensitivity(data):
 def counts(data) -> None:
     from collections import Counter
 
-    from quadgait import gait as G
+    from quadgait.analysis import gait as G
 
     for name, d in data.items():
         a = _analyze(d)

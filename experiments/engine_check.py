@@ -32,11 +32,12 @@ from quadgait.cache import enable_compilation_cache
 enable_compilation_cache()
 
 import reference_check  # noqa: E402  (beside this script: the reference sweep)
+
 from quadgait import body as body_mod  # noqa: E402
-from quadgait import params as P  # noqa: E402
-from quadgait.params import take  # noqa: E402
-from quadgait.sim import SimConfig, simulate  # noqa: E402
-from quadgait.summary import to_frame  # noqa: E402
+from quadgait.analysis.summary import to_frame  # noqa: E402
+from quadgait.engines.simulate import SimConfig, simulate  # noqa: E402
+from quadgait.model import params as P  # noqa: E402
+from quadgait.model.params import take  # noqa: E402
 
 DURATION, WINDOW = reference_check.DURATION, reference_check.WINDOW
 # name -> (SimConfig overrides, batches of)

@@ -17,9 +17,9 @@ import pandas as pd
 from engine_check import DURATION, WINDOW, reference_sets
 
 from quadgait import body as body_mod
-from quadgait.params import take
-from quadgait.sim import SimConfig, simulate
-from quadgait.summary import summarize
+from quadgait.analysis.summary import summarize
+from quadgait.engines.simulate import SimConfig, simulate
+from quadgait.model.params import take
 
 
 def main() -> None:

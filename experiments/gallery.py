@@ -23,12 +23,12 @@ from pathlib import Path
 import numpy as np
 
 from quadgait import body as B
-from quadgait import params as P
-from quadgait.atlas import family
-from quadgait.paramfile import read_params, write_params
+from quadgait.analysis.summary import analyze_rollout
+from quadgait.engines.simulate import SimConfig, simulate
+from quadgait.inputs.paramfile import read_params, write_params
+from quadgait.model import params as P
 from quadgait.resources import asset
-from quadgait.sim import SimConfig, simulate
-from quadgait.summary import analyze_rollout
+from quadgait.workflows.atlas import family
 
 ROOT = Path(__file__).resolve().parent.parent
 BODY_NAMES = tuple(B.BODY_PARAMETERS)
@@ -100,7 +100,7 @@ def main() -> None:
                 "table1_on_this_body": ", ".join(f"{g} {s:.2f} m/s" for g, s in zip(t1.gait, t1.speed)),
                 "source": str(args.source)}
         path = write_params(asset("gaits") / f"{name}.toml", model, body_values, meta)
-        from quadgait import plot
+        from quadgait.viz import plot
 
         rollout, one = runs(model, body_values, [seeds[i]])
         rec = rollout.recording

@@ -13,11 +13,11 @@ import pandas as pd
 from scipy.stats import qmc
 
 from quadgait import body as B
-from quadgait import params as P
-from quadgait.paramfile import read_params
-from quadgait.schedule import SPEED_PARAMETERS, default_schedule
-from quadgait.sim import SimConfig, simulate
-from quadgait.summary import analyze_rollout
+from quadgait.analysis.summary import analyze_rollout
+from quadgait.engines.simulate import SimConfig, simulate
+from quadgait.inputs.paramfile import read_params
+from quadgait.inputs.schedule import SPEED_PARAMETERS, default_schedule
+from quadgait.model import params as P
 
 slow = {n: float(v) for n, v in default_schedule().params_at(0.3).items()}
 t1 = {n: float(getattr(P.TABLE1, n)) for n in SPEED_PARAMETERS}

@@ -30,17 +30,17 @@ import numpy as np
 import tomli_w
 
 from quadgait import body as B
-from quadgait import params as P
-from quadgait.paramfile import read_params
-from quadgait.resources import asset
-from quadgait.schedule import (
+from quadgait.analysis.summary import analyze_rollout
+from quadgait.engines.simulate import SimConfig, simulate
+from quadgait.inputs.paramfile import read_params
+from quadgait.inputs.schedule import (
     SPEED_PARAMETERS,
     TABLE1_SPEED,
     SpeedSchedule,
     default_schedule,
 )
-from quadgait.sim import SimConfig, simulate
-from quadgait.summary import analyze_rollout
+from quadgait.model import params as P
+from quadgait.resources import asset
 
 K2 = 0.08  # Table 1's loading-feedback gain, for the whole schedule
 STARTS = 4

@@ -12,7 +12,7 @@ Co-searches, with CMA-ES (pycma) in the unit cube, on the MuJoCo C engine:
   construction (:func:`schedule_of`);
 - one k2 for every speed.
 
-Objective: :mod:`quadgait.headline` (the sum of its constraint values; 0 is the whole headline).
+Objective: :mod:`quadgait.workflows.headline` (the sum of its constraint values; 0 is the whole headline).
 
 Stages, all resumable (rerun the same command after any stop):
 
@@ -31,7 +31,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import pickle
 import time
 from pathlib import Path
@@ -39,11 +38,16 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from quadgait import headline as hl
 from quadgait.body import current_value, default_body
-from quadgait.params import TABLE1
+from quadgait.inputs.schedule import (
+    SPEED_PARAMETERS,
+    TABLE1_SPEED,
+    SpeedSchedule,
+    load_schedule,
+)
+from quadgait.model.params import TABLE1
 from quadgait.resources import asset
-from quadgait.schedule import DIRECTIONS, SPEED_PARAMETERS, TABLE1_SPEED, SpeedSchedule, load_schedule
+from quadgait.workflows import headline as hl
 
 BODY = {"trunk_mass": (0.8, 3.0), "thigh_mass": (0.08, 0.4), "shank_mass": (0.1, 0.6), "hip_x": (0.12, 0.26),
         "thigh_length": (0.05, 0.14), "contact_timeconst": (0.008, 0.05), "contact_dampratio": (0.7, 2.5),
@@ -139,7 +143,7 @@ def run_candidates(unit: np.ndarray, headline: hl.Headline, seeds, duration: flo
 def screen(args) -> None:
     import cma
 
-    from quadgait.search import _Randn
+    from quadgait.workflows.search import _Randn
 
     out = Path(args.out) / "screen"
     out.mkdir(parents=True, exist_ok=True)

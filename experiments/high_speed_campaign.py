@@ -8,7 +8,7 @@ together, on the MuJoCo C engine. Each candidate runs, in one batch with the oth
 
 Score (lower is better): the worst over the starts of ``pattern:<target>`` (the phases'
 distance to the target family's region, duty outside its range, phase spread, 10 if it fell;
-quadgait.search), + 1 + |speed - 1.1| beyond 0.1 m/s if Table 1 does not trot there, + how much
+quadgait.workflows.search), + 1 + |speed - 1.1| beyond 0.1 m/s if Table 1 does not trot there, + how much
 slower than that trot the candidate runs (plus 0.05 m/s), or with ``--faster-than V`` how much
 slower than V m/s. ``--body NAME=LO:HI`` varies another body parameter too (e.g. the foot
 contact's softness, contact_timeconst). Every run is kept in ``<out>/runs.parquet``; the best
@@ -26,9 +26,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from quadgait import search as se
-from quadgait import sweep as sw
-from quadgait.params import TABLE1
+from quadgait.model.params import TABLE1
+from quadgait.workflows import search as se
+from quadgait.workflows import sweep as sw
 
 BODY = {"trunk_mass": (1.0, 2.5), "hip_x": (0.12, 0.22), "thigh_length": (0.06, 0.11), "shank_mass": (0.1, 0.4)}
 SPEED = {"load_feedback_gain": (0.02, 0.3), "descending_drive": (1.4, 2.6), "rise_time": (0.03, 0.07),

@@ -23,10 +23,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from quadgait import ramp as rp
-from quadgait import sweep as sw
-from quadgait import windows as win
-from quadgait.plot import ramp_ribbons
+from quadgait.analysis import windows as win
+from quadgait.viz.plot import ramp_ribbons
+from quadgait.workflows import ramp as rp
+from quadgait.workflows import sweep as sw
 
 ROOT = Path(__file__).resolve().parent.parent
 K2 = (0.04, 0.08, 0.12, 0.16)
@@ -42,7 +42,7 @@ def ramps(work: Path, replicates: int) -> tuple[pd.DataFrame, pd.DataFrame, pd.D
                             axes=(sw.parse_axis("k2=" + ",".join(str(k) for k in K2)),), replicates=replicates,
                             seed=14, engine="mujoco")
         t0 = time.perf_counter()
-        _, w, t = rp.run_ramp(spec, work / f"ramp_{ramp_time:g}", plot=False)
+        _, w, t = rp.run_ramp(spec, work / f"ramp_{ramp_time:g}")
         print(f"ramp time {ramp_time:g} s: {spec.duration:g} s runs x {len(w['set_id'].unique())}, "
               f"{time.perf_counter() - t0:.0f} s", flush=True)
         all_w.append(w.assign(ramp_time=ramp_time))
@@ -130,7 +130,7 @@ def main() -> None:
     spec = rp.ramp_spec(rp.RampSettings(speed_low=0.33, speed_high=1.57, ramp_time=40.0, hold=HOLD),
                         overrides=(("load_feedback_gain", 0.08),), replicates=args.replicates, seed=14,
                         engine="mujoco", schedule="speed_schedule_gallop.toml")
-    _, w, t = rp.run_ramp(spec, work / "gallop", plot=False)
+    _, w, t = rp.run_ramp(spec, work / "gallop")
     ramp_ribbons(w, t, path=docs / "ramp_ribbons_gallop.png")
     print("gallop body transitions:")
     columns = ["set_id", "direction", "from", "to", "time", "speed_command", "speed_mps"]

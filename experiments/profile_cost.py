@@ -15,12 +15,12 @@ import time
 
 import numpy as np
 
-import quadgait.mujoco_engine as new
+import quadgait.engines.mujoco_c as new
 from quadgait import body as bodies
-from quadgait import params as P
-from quadgait import ramp as rp
-from quadgait.schedule import default_schedule
-from quadgait.sim import SimConfig
+from quadgait.engines.simulate import SimConfig
+from quadgait.inputs.schedule import default_schedule
+from quadgait.model import params as P
+from quadgait.workflows import ramp as rp
 
 
 def main() -> None:

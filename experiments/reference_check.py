@@ -27,10 +27,10 @@ from quadgait.cache import enable_compilation_cache
 enable_compilation_cache()
 
 from quadgait import body as body_mod  # noqa: E402
-from quadgait import sweep as sw  # noqa: E402
-from quadgait.params import take  # noqa: E402
-from quadgait.sim import SimConfig, simulate  # noqa: E402
-from quadgait.summary import to_frame  # noqa: E402
+from quadgait.analysis.summary import to_frame  # noqa: E402
+from quadgait.engines.simulate import SimConfig, simulate  # noqa: E402
+from quadgait.model.params import take  # noqa: E402
+from quadgait.workflows import sweep as sw  # noqa: E402
 
 ASSET = body_mod.DEFAULT_MODEL
 TRUNK_PAIR = '<pair name="trunk_floor"'

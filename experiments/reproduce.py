@@ -28,10 +28,10 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
-from quadgait import heatmap
-from quadgait import sweep as sw
 from quadgait.body import default_body
-from quadgait.plot import GAIT_COLORS
+from quadgait.viz import heatmap
+from quadgait.viz.plot import GAIT_COLORS
+from quadgait.workflows import sweep as sw
 
 K2_PAPER = 0.08
 
@@ -86,7 +86,7 @@ def fig_heatmap(table: pd.DataFrame, docs: Path) -> None:
 
 def tilt_analysis(table: pd.DataFrame, docs: Path) -> pd.DataFrame:
     """Tilt types of the hard-wired trot (k2 = 0) per speed, and the gait at k2 = 0.08 at that speed."""
-    from quadgait.gait import TILT_THRESHOLD_RAD
+    from quadgait.analysis.gait import TILT_THRESHOLD_RAD
 
     trot0 = table[np.isclose(table["load_feedback_gain"], 0.0) & (table["gait"] == "trot")].copy()
     for pair in ("LF_RH", "LH_RF"):  # the tilt types from the pitch changes, at the current threshold

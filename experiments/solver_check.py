@@ -6,9 +6,10 @@ Usage: python experiments/solver_check.py
 """
 import numpy as np
 from quadgait.cache import enable_compilation_cache; enable_compilation_cache()
-from quadgait import sweep as sw
-from quadgait.sim import SimConfig, simulate
-from quadgait.summary import to_frame
+from quadgait.analysis.summary import to_frame
+from quadgait.engines.simulate import SimConfig, simulate
+from quadgait.workflows import sweep as sw
+
 spec = sw.SweepSpec(axes=(sw.parse_axis("speed=0.3:1.65:10"), sw.parse_axis("k2=0,0.08")), replicates=3, duration=6, window=3, seed=5)
 sets = sw.design(spec); body = spec.body()
 spec = spec.resolved()

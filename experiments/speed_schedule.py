@@ -2,7 +2,7 @@
 
 Seed section 4 names seven speed parameters and the direction each moves as speed
 rises, (a)-(e). Table 1 is the knot at 1.1 m/s. Going outwards from it, each knot is a
-CMA-ES search (``quadgait.search``) for the target speed with a regular gait
+CMA-ES search (``quadgait.workflows.search``) for the target speed with a regular gait
 (objective ``speed+regular``, worst of 2 CPG starts, k2 = 0.08), where every
 parameter may move only in its direction, from the previous knot's value up to a
 limit: so the schedule is monotone by construction.
@@ -20,9 +20,9 @@ from pathlib import Path
 import numpy as np
 import tomli_w
 
-from quadgait import search as se
-from quadgait.params import PARAMETER_INFO, TABLE1
-from quadgait.schedule import SPEED_PARAMETERS, TABLE1_SPEED, SpeedSchedule
+from quadgait.inputs.schedule import SPEED_PARAMETERS, TABLE1_SPEED, SpeedSchedule
+from quadgait.model.params import PARAMETER_INFO, TABLE1
+from quadgait.workflows import search as se
 
 # How far each parameter may go: (slowest, fastest) value allowed.
 LIMITS = {
@@ -58,8 +58,8 @@ def knot_search(target: float, previous: dict[str, float], faster: bool, args, w
 
 
 def measured_speeds(schedule: SpeedSchedule, seeds: int, duration: float) -> np.ndarray:
-    from quadgait.params import broadcast, with_overrides
-    from quadgait.sim import SimConfig, simulate
+    from quadgait.engines.simulate import SimConfig, simulate
+    from quadgait.model.params import broadcast, with_overrides
 
     k = len(schedule.speeds)
     values = schedule.params_at(np.repeat(schedule.speeds, seeds))

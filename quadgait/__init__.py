@@ -1,7 +1,7 @@
 """quadgait: a JAX-vectorised batch gait explorer for the quadruped of Fukuoka, Habu & Fukui (2015).
 
 Four half-center CPGs (Eqs. 1-7), PD-controlled legs (Eqs. 8-9), hip feedback (Eq. 10)
-and leg loading feedback (one controller, :mod:`quadgait.controller`), fused with MuJoCo
+and leg loading feedback (one controller, :mod:`quadgait.model.controller`), fused with MuJoCo
 MJX physics and vmapped over parameter sets, or stepped with MuJoCo C physics in threads
 (``SimConfig(engine="mujoco")``).
 
@@ -32,35 +32,44 @@ _EXPORTS = {
     "default_body": "body",
     "load": "body",
     "variants": "body",
-    "Command": "controller",
-    "Controller": "controller",
-    "Sensors": "controller",
-    "make_controller": "controller",
-    "CPGState": "cpg",
-    "Env": "env",
-    "EnvState": "env",
-    "make_env": "env",
+    "Command": "model.controller",
+    "Controller": "model.controller",
+    "Sensors": "model.controller",
+    "make_controller": "model.controller",
+    "CPGState": "model.cpg",
+    "Env": "engines.mjx",
+    "EnvState": "engines.mjx",
+    "make_env": "engines.mjx",
     "BodyError": "errors",
     "ConfigError": "errors",
     "ParameterError": "errors",
     "QuadgaitError": "errors",
-    "PARAMETER_INFO": "params",
-    "TABLE1": "params",
-    "Params": "params",
-    "batch": "params",
-    "grid": "params",
-    "resolve_name": "params",
-    "with_overrides": "params",
-    "ENGINES": "sim",
-    "Recording": "sim",
-    "Rollout": "sim",
-    "SimConfig": "sim",
-    "make_rollout": "sim",
-    "simulate": "sim",
+    "PARAMETER_INFO": "model.params",
+    "TABLE1": "model.params",
+    "Params": "model.params",
+    "batch": "model.params",
+    "grid": "model.params",
+    "resolve_name": "model.params",
+    "with_overrides": "model.params",
+    "ENGINES": "engines.common",
+    "Recording": "engines.common",
+    "Rollout": "engines.common",
+    "SimConfig": "engines.common",
+    "make_rollout": "engines.mjx",
+    "simulate": "engines.simulate",
 }
-# Submodules that ``import quadgait`` loaded eagerly before (``quadgait.sim`` after a bare
-# ``import quadgait``): still reachable as attributes, imported on first access.
-_SUBMODULES = ("body", "cache", "control", "controller", "cpg", "errors", "params", "sim")
+# The flat modules of quadgait 0.4 under their old names (``from quadgait import sweep`` still
+# works), each now in its layer's subpackage (docs/api.md, Modules); imported on first access.
+_SUBMODULES = {
+    "body": "body", "cache": "cache", "errors": "errors",
+    "params": "model.params", "cpg": "model.cpg", "control": "model.control", "controller": "model.controller",
+    "profile": "model.profile", "paramfile": "inputs.paramfile", "schedule": "inputs.schedule",
+    "sim": "engines.simulate", "env": "engines.mjx", "mujoco_engine": "engines.mujoco_c",
+    "gait": "analysis.gait", "windows": "analysis.windows", "summary": "analysis.summary",
+    "sweep": "workflows.sweep", "ramp": "workflows.ramp", "search": "workflows.search", "atlas": "workflows.atlas",
+    "headline": "workflows.headline", "distributed": "workflows.distributed",
+    "plot": "viz.plot", "heatmap": "viz.heatmap", "render": "viz.render",
+}
 
 __all__ = [
     "__version__",
@@ -104,7 +113,7 @@ def __getattr__(name: str):
     if name in _EXPORTS:
         value = getattr(_importlib.import_module(f"{__name__}.{_EXPORTS[name]}"), name)
     elif name in _SUBMODULES:
-        value = _importlib.import_module(f"{__name__}.{name}")
+        value = _importlib.import_module(f"{__name__}.{_SUBMODULES[name]}")
     else:
         raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
     globals()[name] = value

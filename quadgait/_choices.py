@@ -3,14 +3,14 @@
 This module imports nothing (no JAX, no MuJoCo, no NumPy), so that the command line
 (:mod:`quadgait.cli`) builds its options' choices from it and ``quadgait --help`` answers
 without starting JAX. The library modules take their constants from here:
-:mod:`quadgait.sim` (``LOAD_SIGNALS``, ``CPG_STARTS``, ``ENGINES``), :mod:`quadgait.cpg`
-(``SWING_RULES``), :mod:`quadgait.gait` (``GAIT_SOURCES``) and :mod:`quadgait.sweep`
+:mod:`quadgait.engines.simulate` (``LOAD_SIGNALS``, ``CPG_STARTS``, ``ENGINES``), :mod:`quadgait.model.cpg`
+(``SWING_RULES``), :mod:`quadgait.analysis.gait` (``GAIT_SOURCES``) and :mod:`quadgait.workflows.sweep`
 (``SAMPLINGS``); ``LEGS``, the leg order of every array, is :mod:`quadgait.body`'s,
-:mod:`quadgait.gait`'s, :mod:`quadgait.mujoco_engine`'s and the command line's.
+:mod:`quadgait.analysis.gait`'s, :mod:`quadgait.engines.mujoco_c`'s and the command line's.
 
 ``SEARCH_METHODS``, ``SEARCH_AGGREGATES`` and ``CAMERA_NAMES`` are the command line's
-spellings of :data:`quadgait.search.METHODS`, the aggregates :class:`quadgait.search.SearchSpec`
-accepts and the keys of :data:`quadgait.render.CAMERAS`; those modules keep their own
+spellings of :data:`quadgait.workflows.search.METHODS`, the aggregates :class:`quadgait.workflows.search.SearchSpec`
+accepts and the keys of :data:`quadgait.viz.render.CAMERAS`; those modules keep their own
 (tests/test_cli_light.py keeps them equal).
 """
 
@@ -49,6 +49,6 @@ GAIT_SOURCES = ("footfall", "cpg")
 # How a sweep picks its sets (SweepSpec.sampling).
 SAMPLINGS = ("grid", "random", "lhs")
 # Command-line spellings of constants kept in heavy modules (equal by a test, see above).
-SEARCH_METHODS = ("cma", "openai-es")  # = quadgait.search.METHODS
+SEARCH_METHODS = ("cma", "openai-es")  # = quadgait.workflows.search.METHODS
 SEARCH_AGGREGATES = ("worst", "mean")  # SearchSpec.aggregate
-CAMERA_NAMES = ("track", "side", "back")  # = tuple(quadgait.render.CAMERAS)
+CAMERA_NAMES = ("track", "side", "back")  # = tuple(quadgait.viz.render.CAMERAS)

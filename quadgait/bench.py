@@ -81,20 +81,20 @@ def _log(message: str, start: float | None = None) -> None:
 # --- the Python-loop baseline: mj_step and the one controller, one env ---------------
 
 class NumpyController:
-    """One env's closed loop in MuJoCo C the plain way: :mod:`quadgait.controller` in NumPy between ``mj_step`` calls.
+    """One env's closed loop in MuJoCo C the plain way: :mod:`quadgait.model.controller` in NumPy between ``mj_step`` calls.
 
     A thin use of the project's one controller (no copy of the equations): ``step(data)``
     reads the hip angles, linear-joint lengths and loads (the MuJoCo C engine's touch
-    sensors, :func:`quadgait.mujoco_engine.engine_model`; ``data`` must be of that model,
+    sensors, :func:`quadgait.engines.mujoco_c.engine_model`; ``data`` must be of that model,
     :attr:`model`), applies the controller and writes ``data.ctrl``; then call
     ``mujoco.mj_step(controller.model, data)``. float64, the same random CPG start as the
     engines for ``seed``.
     """
 
     def __init__(self, body: Any, params: Any, seed: int = 0, dt: float | None = None) -> None:
-        from quadgait import mujoco_engine
-        from quadgait.controller import make_controller, per_set
-        from quadgait.params import broadcast
+        from quadgait.engines import mujoco_c as mujoco_engine
+        from quadgait.model.controller import make_controller, per_set
+        from quadgait.model.params import broadcast
 
         self.body = body
         self.model = mujoco_engine.engine_model(body)
@@ -105,7 +105,7 @@ class NumpyController:
         self.load = np.zeros((1, 4))
 
     def step(self, data: Any) -> None:
-        from quadgait.controller import Sensors
+        from quadgait.model.controller import Sensors
 
         b = self.body
         sensors = Sensors(data.qpos[b.hip_qpos][None], data.qvel[b.hip_dof][None], data.qpos[b.knee_qpos][None],
@@ -123,7 +123,7 @@ def python_loop(body: Any, params: Any, steps: int, seed: int = 0, chunks: int =
     """
     import mujoco
 
-    from quadgait.mujoco_engine import engine_model
+    from quadgait.engines.mujoco_c import engine_model
 
     m = engine_model(body)  # the body with the C engine's load sensors
     piece = max(1, steps // chunks)
@@ -170,7 +170,7 @@ def python_loop(body: Any, params: Any, steps: int, seed: int = 0, chunks: int =
 
 def bench_config(steps: int = DEFAULT_STEPS, dt: float = 0.001) -> Any:
     """The short rollout timed here: ``steps`` physics steps, the final half recorded at 2 ms."""
-    from quadgait.sim import SimConfig
+    from quadgait.engines.simulate import SimConfig
 
     duration = steps * dt
     interval = 0.002 if steps >= 4 else dt
@@ -179,7 +179,7 @@ def bench_config(steps: int = DEFAULT_STEPS, dt: float = 0.001) -> Any:
 
 
 def _bench_params(batch: int) -> Any:
-    from quadgait import params as P
+    from quadgait.model import params as P
 
     rng = np.random.default_rng(0)
     k2 = rng.uniform(*K2_SPREAD, batch)
@@ -201,7 +201,7 @@ class _ClosedLoop:
     """The closed loop of one engine at one batch size, via ``simulate``: warmed by a first call, then timed.
 
     The engine is ``config.engine``: the fused MJX rollout (``"mjx"``) or the MuJoCo C
-    engine (``"mujoco"``, :mod:`quadgait.mujoco_engine`).
+    engine (``"mujoco"``, :mod:`quadgait.engines.mujoco_c`).
     """
 
     def __init__(self, body: Any, config: Any, batch: int) -> None:
@@ -211,7 +211,7 @@ class _ClosedLoop:
         self.warmed = False
 
     def _call(self) -> Any:
-        from quadgait.sim import simulate
+        from quadgait.engines.simulate import simulate
 
         return simulate(self.params, seeds=self.seeds, body=self.body, config=self.config)
 
@@ -271,8 +271,8 @@ class _Physics:
         import jax
         import jax.numpy as jnp
 
-        from quadgait import sim
         from quadgait.body import mjx
+        from quadgait.engines import common as sim
 
         m = sim._configured_model(body, config, body.mjx_model)  # the fused rollout's solver settings
         self.model, self.batch, self.steps = m, batch, steps
@@ -368,8 +368,8 @@ def _child(spec: dict[str, Any]) -> dict[str, Any]:
     from quadgait.cache import enable_compilation_cache
 
     enable_compilation_cache(spec["cache"])  # "off" leaves it off
-    from quadgait import sim  # noqa: F401  (imported before the timed calls)
     from quadgait.body import default_body
+    from quadgait.engines import common as sim  # noqa: F401  (imported before the timed calls)
 
     job = _ClosedLoop(default_body(), bench_config(spec["steps"]), spec["batch"])
     out: dict[str, Any] = {"batch": spec["batch"], "mode": spec["mode"]}
@@ -549,8 +549,8 @@ def run_benchmark(
     engine, ``mujoco_closed_loop_steps_per_s``); the baselines run either way.
     """
     from quadgait.body import default_body
-    from quadgait.params import TABLE1
-    from quadgait.sim import RECORD_BYTES_PER_SAMPLE, SimConfig
+    from quadgait.engines.simulate import RECORD_BYTES_PER_SAMPLE, SimConfig
+    from quadgait.model.params import TABLE1
 
     start = time.perf_counter()
     log = (lambda msg: _log(msg, start)) if progress else (lambda msg: None)

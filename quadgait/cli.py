@@ -16,24 +16,24 @@ from quadgait import _choices
 from quadgait._version import __version__
 from quadgait.errors import QuadgaitError
 
-LEG_NAMES = _choices.LEGS  # = quadgait.body.LEGS, quadgait.gait.LEGS
+LEG_NAMES = _choices.LEGS  # = quadgait.body.LEGS, quadgait.analysis.gait.LEGS
 # The options' choices come from quadgait._choices (light: --help answers without importing JAX), where
-# quadgait.sim, .cpg, .gait and .sweep take them from.
-ENGINE_CHOICES = tuple(_choices.ENGINES)  # = quadgait.sim.ENGINES' keys
+# quadgait.engines.simulate, .cpg, .gait and .sweep take them from.
+ENGINE_CHOICES = tuple(_choices.ENGINES)  # = quadgait.engines.simulate.ENGINES' keys
 ENGINE_HELP = ("Physics engine: mjx (MuJoCo MJX, JAX float32, fused and vmapped; fastest on a GPU) or mujoco "
                "(MuJoCo C float64 in parallel threads; faster on a CPU).")
-SWING_RULE_CHOICES = _choices.SWING_RULES  # = quadgait.cpg.SWING_RULES
+SWING_RULE_CHOICES = _choices.SWING_RULES  # = quadgait.model.cpg.SWING_RULES
 SWING_RULE_HELP = ("Which CPG output picks swing: flexor_over_extensor (y_f > y_e, docs/model.md, reading 3) or "
                    "flexor_active (y_f > 0).")
-GAIT_SOURCE_CHOICES = _choices.GAIT_SOURCES  # = quadgait.gait.GAIT_SOURCES
+GAIT_SOURCE_CHOICES = _choices.GAIT_SOURCES  # = quadgait.analysis.gait.GAIT_SOURCES
 GAIT_SOURCE_HELP = ("Which gait colours the plot: footfall (from the foot contacts) or cpg (the CPG's own stance "
                     "phases, the neural gait).")
-LOAD_SIGNAL_CHOICES = tuple(_choices.LOAD_SIGNALS)  # = quadgait.sim.LOAD_SIGNALS' keys
-START_CHOICES = _choices.CPG_STARTS  # = quadgait.sim.CPG_STARTS
-SAMPLING_CHOICES = _choices.SAMPLINGS  # = quadgait.sweep.SAMPLINGS
-METHOD_CHOICES = _choices.SEARCH_METHODS  # = quadgait.search.METHODS
+LOAD_SIGNAL_CHOICES = tuple(_choices.LOAD_SIGNALS)  # = quadgait.engines.simulate.LOAD_SIGNALS' keys
+START_CHOICES = _choices.CPG_STARTS  # = quadgait.engines.common.CPG_STARTS
+SAMPLING_CHOICES = _choices.SAMPLINGS  # = quadgait.workflows.sweep.SAMPLINGS
+METHOD_CHOICES = _choices.SEARCH_METHODS  # = quadgait.workflows.search.METHODS
 AGGREGATE_CHOICES = _choices.SEARCH_AGGREGATES
-CAMERA_CHOICES = _choices.CAMERA_NAMES  # = quadgait.render.CAMERAS' keys
+CAMERA_CHOICES = _choices.CAMERA_NAMES  # = quadgait.viz.render.CAMERAS' keys
 
 
 def _fail(message: str) -> None:
@@ -65,7 +65,7 @@ def _cli_values(assignments: tuple[str, ...], params_file: str | None, *under: _
 
     Read (and refused) in that order; model and body values apart, in the order they came.
     """
-    from quadgait.paramfile import read_params
+    from quadgait.inputs.paramfile import read_params
 
     layers = list(under)
     if params_file is not None:
@@ -80,7 +80,7 @@ def _default_window(duration: float) -> float:
 
 
 def _config(duration: float, window: float | None, **settings: Any):
-    from quadgait.sim import SimConfig
+    from quadgait.engines.simulate import SimConfig
 
     if window is None:
         window = _default_window(duration)
@@ -114,10 +114,10 @@ def run(assignments, params_file, duration, window, seed, start, dt, load_signal
         schedule_file, engine, as_json, plot_file) -> None:
     """Simulate one parameter set (Table 1 by default) and report its gait."""
     from quadgait import body as body_mod
+    from quadgait.analysis.summary import provenance, summarize
     from quadgait.cache import enable_compilation_cache
-    from quadgait.params import TABLE1, from_mapping
-    from quadgait.sim import simulate
-    from quadgait.summary import provenance, summarize
+    from quadgait.engines.simulate import simulate
+    from quadgait.model.params import TABLE1, from_mapping
 
     overrides, body_values = _cli_values(assignments, params_file)
     if speed_command is not None:  # under them: the speed parameters, and the body the schedule was found on
@@ -142,7 +142,7 @@ def run(assignments, params_file, duration, window, seed, start, dt, load_signal
     row["env_steps_per_s"] = round(rollout.env_steps / rollout.wall_time, 1)
     row["provenance"] = provenance(base, config)
     if plot_file is not None:
-        from quadgait import plot
+        from quadgait.viz import plot
 
         rec = rollout.recording
         plot.gait_diagram(rec.contact[0], rollout.record_dt, analysis_row=_analysis_row(row),
@@ -180,14 +180,14 @@ def headline(schedule_file, assignments, params_file, commands, starts, walk_com
 
     Runs the schedule at --commands commands with k2 = K (--set k2=K, Table 1's 0.08 by default)
     and with k2 = 0, from --starts CPG starts each, and Table 1 itself; prints each command's
-    footfall gaits and each constraint of quadgait.headline.CONSTRAINTS with its value and
+    footfall gaits and each constraint of quadgait.workflows.headline.CONSTRAINTS with its value and
     whether it is met. Exit code 0 either way.
     """
     from tqdm import tqdm
 
-    from quadgait import headline as hl
-    from quadgait.schedule import default_schedule, load_schedule
-    from quadgait.summary import provenance
+    from quadgait.analysis.summary import provenance
+    from quadgait.inputs.schedule import default_schedule, load_schedule
+    from quadgait.workflows import headline as hl
 
     spec = hl.Headline(commands=commands, starts=starts, walk_commands=walk_commands,
                        fast_commands=fast_commands).validate()
@@ -199,7 +199,7 @@ def headline(schedule_file, assignments, params_file, commands, starts, walk_com
     if out_file is not None and not out_file.endswith(".parquet"):
         raise QuadgaitError(f"--out {out_file!r} must end in .parquet")
     from quadgait import body as body_mod
-    from quadgait.sim import SimConfig
+    from quadgait.engines.simulate import SimConfig
 
     base = body_mod.load(model_file) if model_file else body_mod.default_body()
     config = SimConfig(duration=duration, record_window=window, engine=engine).validate(base)
@@ -216,7 +216,7 @@ def headline(schedule_file, assignments, params_file, commands, starts, walk_com
         click.echo(json.dumps(doc))
         return
     k2 = model_values.get("load_feedback_gain", None)
-    from quadgait.params import TABLE1
+    from quadgait.model.params import TABLE1
 
     click.echo(f"quadgait {__version__}: headline of {schedule.source} ({'its [body]' if schedule.body else 'the bundled body'}"
                f"{', with ' + ', '.join(f'{k}={v:g}' for k, v in body_values.items()) if body_values else ''}); "
@@ -264,12 +264,12 @@ def sweep(axis_texts, assignments, params_file, sweep_file, out_dir, overwrite, 
     if out_dir is None:
         raise QuadgaitError("--out DIR is required")
     if objective is not None:
-        from quadgait.search import parse_objective
+        from quadgait.workflows.search import parse_objective
 
         parse_objective(objective)  # a bad objective is refused before anything runs
     map_chunks = None
     if ray_address is not None:
-        from quadgait.distributed import ray_map_chunks
+        from quadgait.workflows.distributed import ray_map_chunks
 
         map_chunks = ray_map_chunks(ray_address)
     table = _run_sweep_cli(spec, Path(out_dir), overwrite=overwrite, plot=not no_plot, quiet=quiet,
@@ -315,10 +315,10 @@ def ramp(speed_text, ramp_time, hold, profile_text, param_ramps, axis_texts, ass
          seed, window_length, hop, persist, start, load_signal, swing_rule, engine, schedule, model_file, chunk,
          out_dir, overwrite, as_json, no_plot, quiet) -> None:
     """Speed ramps up and down: the gaits a ramping model goes through and where they change (hysteresis)."""
-    from quadgait import ramp as rp
-    from quadgait import sweep as sw
-    from quadgait import windows as win
-    from quadgait.params import resolve_name
+    from quadgait.analysis import windows as win
+    from quadgait.model.params import resolve_name
+    from quadgait.workflows import ramp as rp
+    from quadgait.workflows import sweep as sw
 
     knots: tuple[tuple[float, float], ...] = ()
     if profile_text:
@@ -371,10 +371,15 @@ def _pair(text: str, what: str, form: str) -> tuple[float, float]:
 
 def _run_ramp_cli(spec, out: Path, *, overwrite: bool, plot: bool, quiet: bool, as_json: bool) -> None:
     """Run a ramp sweep with a progress bar; print its transitions and the hysteresis."""
-    from quadgait import ramp as rp
+    from quadgait.workflows import ramp as rp
 
     report, windows, table = _chunked(lambda on_start, progress: rp.run_ramp(
-        spec, out, overwrite=overwrite, on_start=on_start, progress=progress, plot=plot), out, quiet, "ramp", "ramp")
+        spec, out, overwrite=overwrite, on_start=on_start, progress=progress), out, quiet, "ramp", "ramp")
+    if plot:
+        from quadgait.viz.plot import ramp_ribbons
+
+        (out / "_plots").mkdir(exist_ok=True)
+        ramp_ribbons(windows, table, path=out / "_plots" / "ramp.png")
     if as_json:
         for row in table.to_dict(orient="records"):
             click.echo(json.dumps({k: (v.item() if hasattr(v, "item") else v) for k, v in row.items()}))
@@ -402,7 +407,7 @@ def _run_ramp_cli(spec, out: Path, *, overwrite: bool, plot: bool, quiet: bool, 
 
 def _print_ranking(table, spec, objective: str, gait_source: str, top: int = 5) -> None:
     """The sets of a finished sweep's table with the lowest score of a search objective."""
-    from quadgait import search as se
+    from quadgait.workflows import search as se
 
     table = table.copy()
     table["score"] = se.score(table, objective, None, gait_source)
@@ -418,7 +423,7 @@ def _print_ranking(table, spec, objective: str, gait_source: str, top: int = 5) 
 def _split_assignments(assignments: tuple[str, ...]) -> tuple[dict[str, float], dict[str, float]]:
     """``--set`` values split into model parameters (by field name) and body parameters."""
     from quadgait.body import BODY_PARAMETERS
-    from quadgait.params import parse_assignment, parse_value
+    from quadgait.model.params import parse_assignment, parse_value
 
     model: dict[str, float] = {}
     body: dict[str, float] = {}
@@ -433,7 +438,7 @@ def _split_assignments(assignments: tuple[str, ...]) -> tuple[dict[str, float], 
 
 
 def _sweep_spec(axis_texts, assignments, params_file, sweep_file, model_file, options):
-    from quadgait import sweep as sw
+    from quadgait.workflows import sweep as sw
 
     settings: dict[str, Any] = {}
     axes: list[Any] = []
@@ -465,8 +470,8 @@ def _chunked(run, out: Path, quiet: bool, unit: str, desc: str):
     Ctrl-C says how many chunks are saved and exits 130."""
     from tqdm import tqdm
 
-    from quadgait import sweep as sw
     from quadgait.cache import enable_compilation_cache
+    from quadgait.workflows import sweep as sw
 
     enable_compilation_cache()
     bar: dict[str, Any] = {}
@@ -491,7 +496,7 @@ def _chunked(run, out: Path, quiet: bool, unit: str, desc: str):
 
 def _run_sweep_cli(spec, out: Path, *, overwrite: bool, plot: bool, quiet: bool, map_chunks=None):
     """Run a sweep with a progress bar, print its summary and plots; returns the result table."""
-    from quadgait import sweep as sw
+    from quadgait.workflows import sweep as sw
 
     report = _chunked(lambda on_start, progress: sw.run_sweep(
         spec, out, overwrite=overwrite, on_start=on_start, progress=progress, map_chunks=map_chunks),
@@ -523,8 +528,8 @@ def _run_sweep_cli(spec, out: Path, *, overwrite: bool, plot: bool, quiet: bool,
 
 
 def _sweep_plots(spec, table, out: Path) -> list[Path]:
-    from quadgait import heatmap
-    from quadgait.sweep import PLOTS, varied_axes
+    from quadgait.viz import heatmap
+    from quadgait.workflows.sweep import PLOTS, varied_axes
 
     varied = varied_axes(spec)
     written: list[Path] = []
@@ -548,7 +553,7 @@ def _sweep_plots(spec, table, out: Path) -> list[Path]:
 @click.option("--engine", type=click.Choice(ENGINE_CHOICES), default="mjx", show_default=True, help=ENGINE_HELP)
 def demo(out_dir, quiet, engine) -> None:
     """A small default sweep (k2 x theta_d.st, 209 sets) with its heatmap, into ./quadgait-demo/."""
-    from quadgait.sweep import DEMO_SWEEP
+    from quadgait.workflows.sweep import DEMO_SWEEP
 
     spec = _sweep_spec((), (), None, str(DEMO_SWEEP), None, {"engine": engine})
     _run_sweep_cli(spec, Path(out_dir), overwrite=False, plot=True, quiet=quiet)
@@ -591,7 +596,7 @@ def _fixed_values(assignments, params_file) -> tuple[tuple[tuple[str, float], ..
 def _explore_settings(vary_texts, assignments, params_file, duration, window, **shared) -> dict[str, Any]:
     """The settings a search and an atlas share: the varied bounds, the fixed values (``--set`` over
     ``--params``), the run's duration and analysed window, and ``shared`` as given."""
-    from quadgait import search as se
+    from quadgait.workflows import search as se
 
     overrides, body_overrides = _fixed_values(assignments, params_file)
     return dict(vary=tuple(se.parse_vary(t) for t in vary_texts), overrides=overrides, body_overrides=body_overrides,
@@ -648,8 +653,8 @@ def search(vary_texts, objective, target, gait_source, generations, population, 
            aggregate, seed, sigma, schedule_file, assignments, params_file, duration, window, start, load_signal,
            swing_rule, model_file, engine, out_dir, overwrite, quiet) -> None:
     """CMA-ES (or OpenAI-ES) search over parameters; the best set is written to OUT/best.toml."""
-    from quadgait import search as se
     from quadgait.cache import enable_compilation_cache
+    from quadgait.workflows import search as se
 
     spec = se.SearchSpec(
         aggregate=aggregate, generations=generations, population=population, method=method,
@@ -696,8 +701,8 @@ def atlas(vary_texts, objective, target, gait_source, generations, emitters, bat
           lag_cells, schedule_file, assignments, params_file, duration, window, start, load_signal, swing_rule, model_file, engine,
           out_dir, overwrite, quiet) -> None:
     """Gait atlas: a quality-diversity search (CMA-MAE, ribs) for the gaits at each speed."""
-    from quadgait import atlas as at
     from quadgait.cache import enable_compilation_cache
+    from quadgait.workflows import atlas as at
 
     parts = speed_range.split(":")
     try:
@@ -753,14 +758,14 @@ def plot() -> None:
               help=GAIT_SOURCE_HELP)
 def plot_heatmap(out_dir, x, y, facet, selects, output, gait_source) -> None:
     """Gait-phase heatmap of a sweep: colour = gait, contours = speed."""
-    from quadgait import heatmap
-    from quadgait import sweep as sw
+    from quadgait.viz import heatmap
+    from quadgait.workflows import sweep as sw
 
     table = sw.load(out_dir)
     select = {}
     for text in selects:
         name, _, value = text.partition("=")
-        from quadgait.params import parse_value
+        from quadgait.model.params import parse_value
 
         select[name.strip()] = parse_value(name.strip(), value.strip())
     suffix = "" if gait_source == "footfall" else f"_{gait_source}"
@@ -777,8 +782,8 @@ def plot_heatmap(out_dir, x, y, facet, selects, output, gait_source) -> None:
               help=GAIT_SOURCE_HELP)
 def plot_profile(out_dir, x, output, gait_source) -> None:
     """Gait and speed along one axis of a sweep."""
-    from quadgait import heatmap
-    from quadgait import sweep as sw
+    from quadgait.viz import heatmap
+    from quadgait.workflows import sweep as sw
 
     table = sw.load(out_dir)
     suffix = "" if gait_source == "footfall" else f"_{gait_source}"
@@ -808,10 +813,10 @@ def render(video, assignments, params_file, duration, window, playback, seed, st
            camera, engine) -> None:
     """A video of one parameter set (MuJoCo's offscreen renderer; MUJOCO_GL=egl by default)."""
     from quadgait import body as body_mod
-    from quadgait import render as render_mod
     from quadgait.cache import enable_compilation_cache
-    from quadgait.params import TABLE1, from_mapping
-    from quadgait.sim import SimConfig, simulate
+    from quadgait.engines.simulate import SimConfig, simulate
+    from quadgait.model.params import TABLE1, from_mapping
+    from quadgait.viz import render as render_mod
 
     path = Path(video)
     if path.suffix.lower() not in (".mp4", ".gif"):
@@ -843,7 +848,7 @@ def render(video, assignments, params_file, duration, window, playback, seed, st
 def _schedule_params(speed: float, schedule_file: str | None,
                      overrides: dict[str, float]) -> tuple[dict[str, float], dict[str, float]]:
     """The seven speed parameters at ``speed``, and the schedule's body ([body] of its file)."""
-    from quadgait.schedule import default_schedule, load_schedule
+    from quadgait.inputs.schedule import default_schedule, load_schedule
 
     schedule = load_schedule(schedule_file) if schedule_file else default_schedule()
     clash = sorted(set(overrides) & set(schedule.values))

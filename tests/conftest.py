@@ -13,8 +13,8 @@ from quadgait.cache import enable_compilation_cache
 
 enable_compilation_cache()
 
-from quadgait import params as P  # noqa: E402
-from quadgait.sim import SimConfig, simulate  # noqa: E402
+from quadgait.engines.simulate import SimConfig, simulate  # noqa: E402
+from quadgait.model import params as P  # noqa: E402
 
 # 3 s simulated, last 1.5 s recorded at 2 ms: a few strides of a trot, and the 3 s that the
 # reproduction guard asks for (Table 1 does not fall and moves forward).

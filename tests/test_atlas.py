@@ -1,4 +1,4 @@
-"""The gait atlas (quadgait.atlas): a tiny CMA-MAE run on the MuJoCo C engine, resume, bad input."""
+"""The gait atlas (quadgait.workflows.atlas): a tiny CMA-MAE run on the MuJoCo C engine, resume, bad input."""
 
 import json
 
@@ -6,10 +6,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from quadgait import atlas as A
-from quadgait import search as se
+from quadgait.analysis.gait import GAIT_NAMES
 from quadgait.cli import main
-from quadgait.gait import GAIT_NAMES
+from quadgait.workflows import atlas as A
+from quadgait.workflows import search as se
 
 TINY = dict(vary=(se.parse_vary("k2=0:0.2"), se.parse_vary("theta_d_st=-1.0:-0.4")), emitters=2, batch=4, seeds=2,
             duration=3.0, window=1.5, engine="mujoco")

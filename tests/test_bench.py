@@ -13,9 +13,11 @@ import mujoco
 import numpy as np
 import pytest
 
-from quadgait import bench, control, mujoco_engine
-from quadgait import params as P
+from quadgait import bench
 from quadgait.body import default_body
+from quadgait.engines import mujoco_c as mujoco_engine
+from quadgait.model import control
+from quadgait.model import params as P
 
 RATE_KEYS = (
     "fused_steps_per_s",

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from quadgait import body as B
+from quadgait.engines.simulate import simulate
 from quadgait.errors import BodyError
-from quadgait.params import TABLE1
-from quadgait.sim import simulate
+from quadgait.model.params import TABLE1
 
 from .conftest import TINY
 
@@ -99,9 +99,9 @@ def test_bad_model_file(tmp_path):
 
 def test_froude_uses_each_variants_own_leg_length():
     """A shorter thigh makes a shorter leg, and the set's Froude number uses it."""
-    from quadgait import params as P
-    from quadgait.sim import SimConfig, simulate
-    from quadgait.summary import analyze_rollout
+    from quadgait.analysis.summary import analyze_rollout
+    from quadgait.engines.simulate import SimConfig, simulate
+    from quadgait.model import params as P
 
     base = B.default_body()
     legs = B.leg_lengths(base, {"thigh_length": [0.09, 0.07]})

@@ -12,8 +12,8 @@ import json, time
 import numpy as np
 from quadgait.cache import enable_compilation_cache
 enable_compilation_cache()
-from quadgait.params import TABLE1, broadcast, with_overrides
-from quadgait.sim import SimConfig, simulate
+from quadgait.model.params import TABLE1, broadcast, with_overrides
+from quadgait.engines.simulate import SimConfig, simulate
 p = with_overrides(broadcast(TABLE1, 2), {"k2": np.array([0.06, 0.1])})
 t0 = time.perf_counter()
 r = simulate(p, seeds=[1, 2], config=SimConfig(duration=0.05, record_window=0.02))

@@ -92,8 +92,8 @@ def test_run_json_through_the_entry_point(tmp_path):
 
 def test_run_json_matches_the_library(single_table1):
     """`quadgait run --json` reports what simulate() + gait analysis give for the same set."""
+    from quadgait.analysis.summary import summarize
     from quadgait.body import default_body
-    from quadgait.summary import summarize
 
     proc = subprocess.run(
         [sys.executable, "-m", "quadgait.cli", *RUN, "--json"], capture_output=True, text=True, timeout=600
@@ -108,7 +108,7 @@ def test_run_json_matches_the_library(single_table1):
 
 def _render(video, *args):
     """`quadgait render VIDEO ARGS` in a subprocess (skipped where offscreen rendering is unavailable)."""
-    from quadgait.render import rendering_available
+    from quadgait.viz.render import rendering_available
 
     ok, why = rendering_available()
     if not ok:

@@ -70,9 +70,9 @@ import sys
 import quadgait
 light = not ({m.split(".")[0] for m in sys.modules} & {"jax", "mujoco"})
 from quadgait import simulate, TABLE1, Params
-import quadgait.params
-assert quadgait.TABLE1 is TABLE1 is quadgait.params.TABLE1 and isinstance(TABLE1, Params)
-assert simulate is quadgait.sim.simulate
+import quadgait.model.params
+assert quadgait.TABLE1 is TABLE1 is quadgait.model.params.TABLE1 and isinstance(TABLE1, Params)
+assert simulate is quadgait.engines.simulate.simulate
 missing = [n for n in quadgait.__all__ if getattr(quadgait, n, None) is None]
 assert not missing, missing
 assert set(quadgait.__all__) <= set(dir(quadgait))
@@ -103,7 +103,12 @@ def test_device_count_is_set_whether_jax_comes_first_or_not():
 
 
 def test_the_cli_choices_are_the_modules_constants():
-    from quadgait import bench, cpg, gait, heatmap, render, search, sim, sweep
+    from quadgait import bench
+    from quadgait.analysis import gait
+    from quadgait.engines import common as sim
+    from quadgait.model import cpg
+    from quadgait.viz import heatmap, render
+    from quadgait.workflows import search, sweep
 
     assert sim.ENGINES is _choices.ENGINES and cli.ENGINE_CHOICES == tuple(sim.ENGINES) == tuple(bench.ENGINES)
     assert sim.LOAD_SIGNALS is _choices.LOAD_SIGNALS and cli.LOAD_SIGNAL_CHOICES == tuple(sim.LOAD_SIGNALS)

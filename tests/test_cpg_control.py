@@ -5,8 +5,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from quadgait import control, cpg
-from quadgait.params import TABLE1
+from quadgait.model import control, cpg
+from quadgait.model.params import TABLE1
 
 simulate_network = jax.jit(cpg.simulate_network, static_argnames=("duration", "dt", "literal_sign"))
 DT = 1e-4

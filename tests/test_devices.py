@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from quadgait import devices
-from quadgait.sim import simulate
+from quadgait.engines.simulate import simulate
 
 from .conftest import TINY
 
@@ -90,8 +90,8 @@ def test_import_quadgait_splits_over_the_cores():
 _ONE_DEVICE = """
 import json, sys
 import numpy as np
-from quadgait.sim import SimConfig, simulate
-from quadgait.params import TABLE1, with_overrides, broadcast
+from quadgait.engines.simulate import SimConfig, simulate
+from quadgait.model.params import TABLE1, with_overrides, broadcast
 cfg = SimConfig(**json.loads(sys.argv[1]))
 p = with_overrides(broadcast(TABLE1, 2), {"k2": np.array([0.07, 0.09])})
 r = simulate(p, seeds=[3, 4], config=cfg)
@@ -108,7 +108,7 @@ def test_the_device_split_changes_numbers_only_by_rounding():
     """
     if jax.local_device_count() != 2:
         pytest.skip("needs exactly 2 CPU devices in the test process")
-    from quadgait.params import TABLE1, broadcast, with_overrides
+    from quadgait.model.params import TABLE1, broadcast, with_overrides
 
     p = with_overrides(broadcast(TABLE1, 4), {"k2": np.array([0.07, 0.09, 0.07, 0.09])})
     here = simulate(p, seeds=[3, 4, 3, 4], config=TINY)

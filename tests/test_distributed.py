@@ -13,9 +13,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from quadgait import distributed
-from quadgait import sweep as sw
 from quadgait.errors import QuadgaitError
+from quadgait.workflows import distributed
+from quadgait.workflows import sweep as sw
 
 SPEC = sw.SweepSpec(axes=(sw.parse_axis("s=1.5:1.9:20"),), duration=1.0, window=0.5, chunk=2)
 

@@ -11,13 +11,16 @@ import numpy as np
 import pytest
 
 from quadgait import body as B
-from quadgait import cpg, gait, mujoco_engine, sim
-from quadgait import params as P
+from quadgait.analysis import gait
+from quadgait.analysis.summary import summarize
 from quadgait.body import mjx
-from quadgait.controller import Sensors, make_controller, per_set
+from quadgait.engines import common as sim
+from quadgait.engines import mujoco_c as mujoco_engine
+from quadgait.engines.simulate import SimConfig, simulate
 from quadgait.errors import BodyError, ConfigError, ParameterError
-from quadgait.sim import SimConfig, simulate
-from quadgait.summary import summarize
+from quadgait.model import cpg
+from quadgait.model import params as P
+from quadgait.model.controller import Sensors, make_controller, per_set
 
 from .conftest import SEEDS, SETS, TINY, TINY_C
 
@@ -151,13 +154,13 @@ def test_engine_is_validated_and_in_provenance():
         SimConfig(cpg_integrator="rk4").validate()
     with pytest.raises(ConfigError, match="cpg_substeps"):
         SimConfig(cpg_substeps=0).validate()
-    from quadgait.summary import provenance
+    from quadgait.analysis.summary import provenance
 
     assert provenance(B.default_body(), TINY_C)["settings"]["engine"] == "mujoco"
 
 
 def test_sweep_digest_depends_on_the_engine():
-    from quadgait import sweep as sw
+    from quadgait.workflows import sweep as sw
 
     spec = sw.validate_spec(sw.SweepSpec(axes=(sw.parse_axis("k2=0,0.08"),)))
     other = dataclasses.replace(spec, engine="mujoco")
@@ -172,7 +175,7 @@ def test_cli_engine_choices_are_the_simulator_s():
 
 
 def test_mjx_private_contact_fields_are_where_foot_loads_reads_them():
-    """quadgait.sim.foot_loads reads mjx.Data._impl (efc_force, contact.efc_address, contact.geom):
+    """quadgait.engines.common.foot_loads reads mjx.Data._impl (efc_force, contact.efc_address, contact.geom):
     an MJX upgrade that moves them must fail here, loudly, not give zero loads."""
     body = B.default_body()
     d = mjx.make_data(body.mjx_model)
@@ -312,7 +315,7 @@ def test_controller_jits_with_constant_parameters():
 
 def test_the_neural_gait_is_reported_beside_the_footfall_gait(batch4):
     """cpg_gait names the CPG's own stance phases (~swing) with the same rules; fell sets are fell in both."""
-    from quadgait.summary import analyze_rollout, summarize, to_frame
+    from quadgait.analysis.summary import analyze_rollout, summarize, to_frame
 
     body = B.default_body()
     a = analyze_rollout(batch4, body)
@@ -338,8 +341,9 @@ def test_the_neural_gait_is_reported_beside_the_footfall_gait(batch4):
 def test_the_alternative_swing_rule():
     """swing_rule="flexor_active" swings while y_f > 0 (docs/model.md, reading 3's alternative), on both
     engines through the same controller; it is in the provenance and a sweep's digest."""
-    from quadgait import cli, sweep as sw
-    from quadgait.summary import provenance
+    from quadgait import cli
+    from quadgait.analysis.summary import provenance
+    from quadgait.workflows import sweep as sw
 
     assert tuple(cli.SWING_RULE_CHOICES) == cpg.SWING_RULES
     state = cpg.CPGState(*(np.asarray(x, np.float64) for x in ([0.5, 0.5, -0.1, 0.2], [0.2, 0.7, 0.3, -0.1],

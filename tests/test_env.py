@@ -1,4 +1,4 @@
-"""The environment (quadgait.env): pure reset/step on a pytree, simulate's own step, vmap, coupling, gradients.
+"""The environment (quadgait.engines.mjx): pure reset/step on a pytree, simulate's own step, vmap, coupling, gradients.
 
 Kept cheap: 0.2 s rollouts (200 steps), batches of 1 and 6, each jitted function compiled once
 per module (module-scope fixtures).
@@ -11,13 +11,21 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from quadgait import control, cpg
-from quadgait import params as P
+from quadgait.analysis.gait import heading_distance
 from quadgait.body import default_body, mjx
-from quadgait.controller import Command, Sensors
-from quadgait.env import Env, EnvState, contacts, fell, make_env, trunk_position, trunk_quaternion
-from quadgait.gait import heading_distance
-from quadgait.sim import SimConfig, simulate
+from quadgait.engines.mjx import (
+    Env,
+    EnvState,
+    contacts,
+    fell,
+    make_env,
+    trunk_position,
+    trunk_quaternion,
+)
+from quadgait.engines.simulate import SimConfig, simulate
+from quadgait.model import control, cpg
+from quadgait.model import params as P
+from quadgait.model.controller import Command, Sensors
 
 CFG = SimConfig(duration=0.2, record_window=0.2, record_interval=0.002)  # 200 steps, all recorded
 STEPS = 200

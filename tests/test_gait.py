@@ -1,12 +1,13 @@
-"""Tests of quadgait.gait on synthetic footfalls (legs LF, LH, RF, RH)."""
+"""Tests of quadgait.analysis.gait on synthetic footfalls (legs LF, LH, RF, RH)."""
 import json
 import time
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
-from quadgait import gait as G
+from quadgait.analysis import gait as G
 
 DT = 0.002
 

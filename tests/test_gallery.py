@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 
 from quadgait import body as B
-from quadgait import params as P
-from quadgait.gait import GAIT_NAMES
-from quadgait.paramfile import read_params
+from quadgait.analysis.gait import GAIT_NAMES
+from quadgait.engines.simulate import SimConfig, simulate
+from quadgait.inputs.paramfile import read_params
+from quadgait.model import params as P
 from quadgait.resources import asset, bundled
-from quadgait.sim import SimConfig, simulate
 
 GALLERY = bundled("gaits")
 
@@ -36,7 +36,7 @@ def test_a_gallery_file_loads_and_runs_3_s_without_falling(path):
 
 def test_the_gallop_schedule_is_on_the_gallery_body_and_its_knots_run():
     """quadgait/assets/speed_schedule_gallop.toml: Table 1 at 1.1 m/s, the gallery's body, every knot runs 3 s."""
-    from quadgait.schedule import TABLE1_SPEED, load_schedule
+    from quadgait.inputs.schedule import TABLE1_SPEED, load_schedule
 
     schedule = load_schedule("speed_schedule_gallop.toml")  # found among the bundled files
     _, trot_body = read_params(asset("gaits", "trot.toml"))

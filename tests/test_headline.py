@@ -1,4 +1,4 @@
-"""The headline objective (quadgait.headline): its constraints on synthetic runs, its design, a real
+"""The headline objective (quadgait.workflows.headline): its constraints on synthetic runs, its design, a real
 check through the CLI, the search and atlas hooks, and the two body parameters it added."""
 
 import json
@@ -9,14 +9,14 @@ import pandas as pd
 import pytest
 
 from quadgait import body as B
-from quadgait import headline as hl
-from quadgait import search as se
+from quadgait.analysis.gait import LEGS
 from quadgait.cli import main
-from quadgait.gait import LEGS
-from quadgait.params import TABLE1
-from quadgait.schedule import SPEED_PARAMETERS, default_schedule
+from quadgait.inputs.schedule import SPEED_PARAMETERS, default_schedule
+from quadgait.model.params import TABLE1
+from quadgait.workflows import headline as hl
+from quadgait.workflows import search as se
 
-# Each gait's footfall phases (LH, RF, RH after LF) and duty: inside its region of quadgait.gait.TARGETS.
+# Each gait's footfall phases (LH, RF, RH after LF) and duty: inside its region of quadgait.analysis.gait.TARGETS.
 PHASES = {"walk_lateral": (0.75, 0.5, 0.25), "trot": (0.5, 0.5, 0.0), "canter_left": (0.7, 0.35, 0.35),
           "gallop_transverse_left": (0.6, 0.1, 0.7), "irregular": (np.nan, np.nan, np.nan)}
 DUTY = {"walk_lateral": 0.65, "trot": 0.45, "canter_left": 0.4, "gallop_transverse_left": 0.35, "irregular": np.nan}

@@ -1,4 +1,4 @@
-"""Tests of quadgait.heatmap on synthetic sweep frames (no simulation, headless)."""
+"""Tests of quadgait.viz.heatmap on synthetic sweep frames (no simulation, headless)."""
 from collections import Counter
 
 import numpy as np
@@ -12,11 +12,11 @@ from matplotlib.contour import ContourSet
 from matplotlib.figure import Figure
 from matplotlib.image import imread
 
-from quadgait import heatmap as H
+from quadgait.analysis.gait import GAIT_NAMES
 from quadgait.errors import QuadgaitError
-from quadgait.gait import GAIT_NAMES
-from quadgait.params import PARAMETER_INFO, TABLE1, to_dict
-from quadgait.plot import GAIT_COLORS
+from quadgait.model.params import PARAMETER_INFO, TABLE1, to_dict
+from quadgait.viz import heatmap as H
+from quadgait.viz.plot import GAIT_COLORS
 
 K2 = (0.0, 0.02, 0.04, 0.06, 0.08, 0.1)
 S = (1.5, 1.6, 1.7, 1.8)
@@ -421,7 +421,7 @@ def test_varied_columns():
 def test_columns_determined_by_the_axes_are_not_called_aggregated():
     import pandas as pd
 
-    from quadgait import heatmap as H
+    from quadgait.viz import heatmap as H
 
     rows = []
     for speed in (0.5, 1.0, 1.5):
@@ -440,7 +440,7 @@ def test_columns_determined_by_the_axes_are_not_called_aggregated():
 def test_speed_names_the_speed_command_axis():
     import pandas as pd
 
-    from quadgait import heatmap as H
+    from quadgait.viz import heatmap as H
 
     df = pd.DataFrame({"speed_command": [0.5, 1.0], "gait": ["trot", "trot"], "speed_mps": [0.5, 1.0]})
     assert H.resolve_column(df, "speed") == "speed_command"
@@ -493,8 +493,7 @@ def test_profile_by_the_neural_gait():
 
 def test_cli_gait_sources_match_the_library():
     from quadgait import cli
-
-    from quadgait.gait import GAIT_SOURCES
+    from quadgait.analysis.gait import GAIT_SOURCES
 
     assert tuple(cli.GAIT_SOURCE_CHOICES) == GAIT_SOURCES
 

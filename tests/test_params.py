@@ -4,8 +4,8 @@ import jax
 import numpy as np
 import pytest
 
-from quadgait import params as P
 from quadgait.errors import ParameterError
+from quadgait.model import params as P
 
 
 def test_table1_in_si_units():

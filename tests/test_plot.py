@@ -1,4 +1,4 @@
-"""Tests of quadgait.plot (headless, Figure objects only)."""
+"""Tests of quadgait.viz.plot (headless, Figure objects only)."""
 import sys
 
 import numpy as np
@@ -6,8 +6,8 @@ import pytest
 from matplotlib.colors import to_rgba
 from matplotlib.figure import Figure
 
-from quadgait import gait as G
-from quadgait import plot as P
+from quadgait.analysis import gait as G
+from quadgait.viz import plot as P
 
 DT = 0.002
 

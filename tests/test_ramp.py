@@ -1,14 +1,14 @@
-"""Speed ramps (quadgait.ramp), parameter profiles (quadgait.profile) and windowed gait analysis (quadgait.windows)."""
+"""Speed ramps (quadgait.workflows.ramp), parameter profiles (quadgait.model.profile) and windowed gait analysis (quadgait.analysis.windows)."""
 
 import numpy as np
 import pandas as pd
 import pytest
 
-from quadgait import ramp as rp
-from quadgait import windows as win
+from quadgait.analysis import windows as win
 from quadgait.errors import ParameterError
-from quadgait.profile import Profile, validate_profile, values_at
-from quadgait.schedule import SPEED_PARAMETERS, default_schedule
+from quadgait.inputs.schedule import SPEED_PARAMETERS, default_schedule
+from quadgait.model.profile import Profile, validate_profile, values_at
+from quadgait.workflows import ramp as rp
 
 DT = 0.002
 
@@ -156,10 +156,10 @@ def _constant_profile(values, k=3, end=2.0):
 
 
 def test_a_constant_profile_takes_the_constant_path_bit_for_bit(monkeypatch):
-    from quadgait import params as P
-    from quadgait import profile as prof
-    from quadgait.gait import analyze
-    from quadgait.sim import SimConfig, simulate
+    from quadgait.analysis.gait import analyze
+    from quadgait.engines.simulate import SimConfig, simulate
+    from quadgait.model import params as P
+    from quadgait.model import profile as prof
 
     config = SimConfig(duration=3.0, record_window=2.0, engine="mujoco")
     p = P.broadcast(P.TABLE1, 2)
@@ -177,8 +177,8 @@ def test_a_constant_profile_takes_the_constant_path_bit_for_bit(monkeypatch):
 
 
 def test_a_profile_changes_only_its_own_sets():
-    from quadgait import params as P
-    from quadgait.sim import SimConfig, simulate
+    from quadgait.engines.simulate import SimConfig, simulate
+    from quadgait.model import params as P
 
     config = SimConfig(duration=1.0, record_window=0.5, engine="mujoco")
     profile = Profile(np.array([[0.0, 1.0], [0.0, 1.0]]),
@@ -241,9 +241,9 @@ def test_ramp_cli_runs_resumes_and_writes_its_tables(capsys, tmp_path):
 def test_mjx_runs_a_profile_in_its_fused_step(monkeypatch, batch4):
     """MJX: a constant profile through the profile machinery is the constant run bit for bit (the
     conftest batch); a ramped k2 changes only its own set."""
-    from quadgait import params as P
-    from quadgait import profile as prof
-    from quadgait.sim import simulate
+    from quadgait.engines.simulate import simulate
+    from quadgait.model import params as P
+    from quadgait.model import profile as prof
     from tests.conftest import SEEDS, SETS, TINY
 
     times = np.tile([0.0, 1.0, 3.0], (4, 1))

@@ -33,9 +33,9 @@ import pytest
 
 ray = pytest.importorskip("ray")
 
-from quadgait import sweep as sw  # noqa: E402
-from quadgait.distributed import cluster_cpus, ray_map_chunks  # noqa: E402
 from quadgait.errors import QuadgaitError  # noqa: E402
+from quadgait.workflows import sweep as sw  # noqa: E402
+from quadgait.workflows.distributed import cluster_cpus, ray_map_chunks  # noqa: E402
 
 # A 3 x 2 grid over 1 s in chunks of 2: three chunks of one shape (the one test_sweep uses).
 SPEC = sw.SweepSpec(axes=(sw.parse_axis("k2=0:0.08:3"), sw.parse_axis("s=1.6,1.8")), duration=1.0, window=0.5, chunk=2)
@@ -278,8 +278,8 @@ _DRIVER = textwrap.dedent("""
     signal.signal(signal.SIGINT, signal.default_int_handler)
     from quadgait.cache import enable_compilation_cache
     enable_compilation_cache()
-    from quadgait import sweep as sw
-    from quadgait.distributed import ray_map_chunks
+    from quadgait.workflows import sweep as sw
+    from quadgait.workflows.distributed import ray_map_chunks
     address, spec_file, out = sys.argv[1:]
     with open(spec_file, "rb") as f:
         spec = pickle.load(f)

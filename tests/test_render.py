@@ -1,4 +1,4 @@
-"""Offscreen rendering (quadgait.render): frames, the tracking camera, GIF / MP4 files.
+"""Offscreen rendering (quadgait.viz.render): frames, the tracking camera, GIF / MP4 files.
 
 No simulation: frames come from the bundled body's home pose moved in x, and
 render_rollout gets small stand-in rollouts with the attributes it reads. Tests that
@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from quadgait import render as R
 from quadgait.body import default_body
 from quadgait.errors import QuadgaitError
+from quadgait.viz import render as R
 
 W, H = 480, 320
 

@@ -1,8 +1,8 @@
 """Bundled files (quadgait.resources): found by importlib.resources, and by relative name from any directory."""
 
 from quadgait import resources
-from quadgait.paramfile import read_params
-from quadgait.schedule import DEFAULT_SCHEDULE, load_schedule
+from quadgait.inputs.paramfile import read_params
+from quadgait.inputs.schedule import DEFAULT_SCHEDULE, load_schedule
 
 
 def test_bundled_files_are_inside_the_package():

@@ -4,10 +4,16 @@ import numpy as np
 import pytest
 import tomli_w
 
-from quadgait import sweep as sw
 from quadgait.errors import ParameterError
-from quadgait.params import TABLE1
-from quadgait.schedule import DIRECTIONS, SPEED_PARAMETERS, SpeedSchedule, default_schedule, load_schedule
+from quadgait.inputs.schedule import (
+    DIRECTIONS,
+    SPEED_PARAMETERS,
+    SpeedSchedule,
+    default_schedule,
+    load_schedule,
+)
+from quadgait.model.params import TABLE1
+from quadgait.workflows import sweep as sw
 
 
 def _knots(**changes):

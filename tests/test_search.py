@@ -9,9 +9,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from quadgait import search as se
 from quadgait.cli import main
-from quadgait.paramfile import read_params
+from quadgait.inputs.paramfile import read_params
+from quadgait.workflows import search as se
 
 
 def _fake_evaluate(optimum, holdout_penalty=0.0):

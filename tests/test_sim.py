@@ -6,10 +6,11 @@ import numpy as np
 import pytest
 
 from quadgait import body as B
-from quadgait import sim
-from quadgait import params as P
+from quadgait.engines import common as sim
+from quadgait.engines.common import foot_loads
+from quadgait.engines.simulate import RECORD_BYTES_PER_SAMPLE, SimConfig, simulate
 from quadgait.errors import ConfigError, ParameterError
-from quadgait.sim import RECORD_BYTES_PER_SAMPLE, SimConfig, foot_loads, simulate
+from quadgait.model import params as P
 
 from .conftest import SEEDS, SETS, TINY
 

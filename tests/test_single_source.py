@@ -10,9 +10,11 @@ from pathlib import Path
 import jax
 import pytest
 
-from quadgait import _choices, bench, body, cli, gait, mujoco_engine
-from quadgait import params as P
+from quadgait import _choices, bench, body, cli
+from quadgait.analysis import gait
 from quadgait.cli import _cli_values, _fixed_values, _stack, _sweep_spec, main
+from quadgait.engines import mujoco_c as mujoco_engine
+from quadgait.model import params as P
 
 PACKAGE = Path(cli.__file__).parent
 

@@ -11,8 +11,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from quadgait import sweep as sw
 from quadgait.cli import main
+from quadgait.workflows import sweep as sw
 
 # A 3 x 2 grid over 1 s in chunks of 2: three chunks of one shape (one compile).
 ARGS = ["--axis", "k2=0:0.08:3", "--axis", "s=1.6,1.8", "--duration", "1", "--window", "0.5", "--chunk", "2"]

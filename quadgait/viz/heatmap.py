@@ -1,12 +1,12 @@
 """Gait-phase diagrams of a sweep: which gait (and how fast) over one or two parameters.
 
 A sweep result is a pandas DataFrame with one row per simulated set (see
-:func:`quadgait.summary.to_frame`): a column per model parameter under its readable
+:func:`quadgait.analysis.summary.to_frame`): a column per model parameter under its readable
 name, optional body-parameter and ``speed_command`` columns, and the gait fields
 (``gait``, ``speed_mps``, ``fell``, ...).
 
 - :func:`heatmap`: cells on the (x, y) grid of distinct values, coloured by the most
-  common gait of the rows in each cell (:data:`quadgait.plot.GAIT_COLORS`), with the
+  common gait of the rows in each cell (:data:`quadgait.viz.plot.GAIT_COLORS`), with the
   mean speed as numbers in the cells (small grids) or labelled contour lines (large
   grids). A third varied column is drawn as small multiples (``facet``), fixed at its
   nearest value (``select``) or aggregated over (the title says so).
@@ -16,13 +16,13 @@ name, optional body-parameter and ``speed_command`` columns, and the gait fields
 Rules shared by both plots:
 
 - Columns are named by readable name or paper symbol (``"k2"``, ``"s"``, ``"T_r"``,
-  resolved with :func:`quadgait.params.resolve_name`); body parameters, ``speed_command``
+  resolved with :func:`quadgait.model.params.resolve_name`); body parameters, ``speed_command``
   and any other column of the frame are used as they are.
 - ``gait_source="footfall"`` (default) plots the footfall gait (column ``gait``),
   ``"cpg"`` the CPG's neural gait (``cpg_gait``); the title says which.
 - A row flagged ``fell`` or ``diverged`` counts as gait ``fell``.
 - The gait of a cell is the mode over its rows (replicate seeds and every column not
-  plotted); ties go to the gait first in :data:`quadgait.gait.GAIT_NAMES` (named gaits
+  plotted); ties go to the gait first in :data:`quadgait.analysis.gait.GAIT_NAMES` (named gaits
   before ``standing``, ``irregular`` and ``fell``).
 - The speed of a cell is the mean ``speed_mps`` of its rows that did not fall (m/s);
   NaN when all fell.
@@ -52,11 +52,11 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 from matplotlib.ticker import MaxNLocator, NullLocator
 
+from quadgait.analysis.gait import GAIT_NAMES, GAIT_SOURCES, source_columns
 from quadgait.body import BODY_PARAMETERS
 from quadgait.errors import ParameterError, QuadgaitError
-from quadgait.gait import GAIT_NAMES, GAIT_SOURCES, source_columns
-from quadgait.params import PARAMETER_INFO, resolve_name
-from quadgait.plot import GAIT_COLORS
+from quadgait.model.params import PARAMETER_INFO, resolve_name
+from quadgait.viz.plot import GAIT_COLORS
 
 __all__ = ["heatmap", "profile", "varied_columns", "resolve_column", "axis_label"]
 
@@ -202,7 +202,7 @@ def _gaits(df: pd.DataFrame, column: str = "gait") -> pd.Series:
 
 
 def _source_column(gait_source: str) -> str:
-    """The column holding the gait of ``gait_source`` (quadgait.gait.GAIT_SOURCES)."""
+    """The column holding the gait of ``gait_source`` (quadgait.analysis.gait.GAIT_SOURCES)."""
     if gait_source not in GAIT_SOURCES:
         raise QuadgaitError(f"gait_source must be one of {', '.join(GAIT_SOURCES)}, got {gait_source!r}")
     return source_columns(gait_source)["gait"]

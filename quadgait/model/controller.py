@@ -6,14 +6,14 @@ optax's ``GradientTransformation``: ``init(key) -> CPGState`` draws a start stat
 
 1. hip feedback feed1 = +/- k1 (theta - theta_0) (Eq. 10) and loading feedback
    feed2_f = -k2 N (main-text Eq. 1; docs/model.md, reading 5), from ``sensors``;
-2. the CPG advanced over ``dt`` (Eqs. 1-7; :func:`quadgait.cpg.integrate`);
+2. the CPG advanced over ``dt`` (Eqs. 1-7; :func:`quadgait.model.cpg.integrate`);
 3. swing while y_f > y_e (docs/model.md, reading 3);
 4. PD torques and forces with the phase's targets and gains (Eqs. 8-9).
 
 It is the one controller of quadgait: the fused MJX rollout calls it inside ``jax.vmap``
 (JAX, float32, one set), the MuJoCo C engine calls it on NumPy arrays (float64, all B sets
 at once: sensors and parameter fields [B, 4], see :func:`per_set`). The array
-library follows the arguments (:func:`quadgait.cpg.namespace`): JAX as soon as the state,
+library follows the arguments (:func:`quadgait.model.cpg.namespace`): JAX as soon as the state,
 the sensors or the parameters are JAX arrays (or traced), NumPy otherwise.
 """
 
@@ -26,8 +26,8 @@ from typing import Any, NamedTuple
 import jax
 import numpy as np
 
-from quadgait import control, cpg
-from quadgait.params import PARAMETER_INFO, Params
+from quadgait.model import control, cpg
+from quadgait.model.params import PARAMETER_INFO, Params
 
 __all__ = ["Sensors", "Command", "Controller", "make_controller", "per_set"]
 
@@ -67,10 +67,10 @@ def make_controller(
 ) -> Controller:
     """The controller for ``params`` (Table 1 fields: scalars, or [B, 4] arrays for a NumPy batch, :func:`per_set`).
 
-    ``start`` is the CPG start of ``init`` (:func:`quadgait.cpg.initial_state`);
+    ``start`` is the CPG start of ``init`` (:func:`quadgait.model.cpg.initial_state`);
     ``integrator`` and ``substeps`` how ``apply`` advances the CPG over one control step
-    (:data:`quadgait.cpg.INTEGRATORS`; feedback held over the step); ``swing_rule`` which
-    output picks the swing targets and gains (:data:`quadgait.cpg.SWING_RULES`).
+    (:data:`quadgait.model.cpg.INTEGRATORS`; feedback held over the step); ``swing_rule`` which
+    output picks the swing targets and gains (:data:`quadgait.model.cpg.SWING_RULES`).
     """
     if swing_rule not in cpg.SWING_RULES:
         raise ValueError(f"unknown swing rule {swing_rule!r}; use one of {', '.join(cpg.SWING_RULES)}")

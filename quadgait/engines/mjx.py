@@ -1,4 +1,4 @@
-"""One body in MJX physics under the controller, as pure functions: the step that :func:`quadgait.sim.simulate` runs.
+"""One body in MJX physics under the controller, as pure functions: the step that :func:`quadgait.engines.simulate.simulate` runs.
 
 :func:`make_env` returns an :class:`Env`, in the style of jax-md's ``(init_fn, apply_fn)``
 pairs and MuJoCo Playground's environments: ``reset(key) -> EnvState`` and
@@ -6,7 +6,7 @@ pairs and MuJoCo Playground's environments: ``reset(key) -> EnvState`` and
 :class:`EnvState` is an immutable pytree (the ``mjx.Data``, the CPG state, the step count,
 the fall and divergence flags), so a user's own ``jax.lax.scan`` or Python loop runs it,
 ``jax.vmap`` batches it over keys or parameter sets, and ``jax.grad`` differentiates a short
-rollout. :func:`~quadgait.sim.simulate` vmaps this very step over its batch and records
+rollout. :func:`~quadgait.engines.simulate.simulate` vmaps this very step over its batch and records
 ``Env.record`` every ``record_interval``: one step, not two copies of it.
 
 One ``step`` is ``sensors -> controller.apply -> physics_step``:
@@ -14,7 +14,7 @@ One ``step`` is ``sensors -> controller.apply -> physics_step``:
 1. ``Env.sensors``: hip angles theta_i and rates (docs/model.md, reading 4), linear-joint
    lengths l_i and rates (reading 6) from the state before the step, and the load N_i read
    after the previous step (readings 5 and 8);
-2. the controller (:func:`quadgait.controller.make_controller`): feedback (Eq. 10 and
+2. the controller (:func:`quadgait.model.controller.make_controller`): feedback (Eq. 10 and
    feed2, reading 5), the CPG over ``dt`` (Eqs. 1-7), swing or stance (reading 3), the PD
    torques and forces (Eqs. 8-9);
 3. ``Env.physics_step``: the torques and forces into ``mjx.step``, then the loads read
@@ -22,7 +22,7 @@ One ``step`` is ``sensors -> controller.apply -> physics_step``:
    diverged) and the fall check.
 
 Another controller couples through the two halves: read ``Env.sensors`` (or the state),
-compute a :class:`~quadgait.controller.Command`, call ``Env.physics_step``.
+compute a :class:`~quadgait.model.controller.Command`, call ``Env.physics_step``.
 
 Observations are plain functions of the state: :func:`trunk_position`,
 :func:`trunk_quaternion`, :func:`trunk_velocity`, :func:`foot_forces`, :func:`contacts`,
@@ -55,12 +55,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from quadgait import cpg
+from quadgait import cache
 from quadgait.body import Body, default_body, mjx
-from quadgait.controller import Command, Controller, Sensors, make_controller
-from quadgait.params import TABLE1, Params
-from quadgait.profile import values_at
-from quadgait.sim import (
+from quadgait.engines.common import (
     _INTEGRATED,
     CONTACT_FORCE_MIN,
     DIVERGED_SPEED,
@@ -74,6 +71,10 @@ from quadgait.sim import (
     trunk_box,
     trunk_up_row,
 )
+from quadgait.model import cpg
+from quadgait.model.controller import Command, Controller, Sensors, make_controller
+from quadgait.model.params import TABLE1, Params
+from quadgait.model.profile import values_at
 
 __all__ = [
     "EnvState",
@@ -88,6 +89,7 @@ __all__ = [
     "cpg_state",
     "fell",
     "diverged",
+    "make_rollout",
 ]
 
 
@@ -115,7 +117,7 @@ class Env(NamedTuple):
       command's ``hip_torque`` and ``knee_force`` (each [4]) applied over one physics step;
       ``controller_state`` (a pytree like ``state.cpg``) is stored as the new ``state.cpg``
       (None keeps the old one); a diverged step keeps the old state in both.
-    - ``record(state) -> Recording``: the sample :func:`~quadgait.sim.simulate` records.
+    - ``record(state) -> Recording``: the sample :func:`~quadgait.engines.simulate.simulate` records.
     - ``time(state)``: seconds simulated, ``step x dt``.
 
     ``count_work`` (a bool, traced or not) adds the step's actuator work to ``state.work``.
@@ -127,7 +129,7 @@ class Env(NamedTuple):
     physics_step: Callable[..., EnvState]
     record: Callable[[EnvState], Recording]
     time: Callable[[EnvState], jax.Array]
-    controller: Controller  # the controller that ``step`` applies (quadgait.controller)
+    controller: Controller  # the controller that ``step`` applies (quadgait.model.controller)
     model: Any  # the mjx.Model stepped (the config's solver options applied)
     body: Body
     config: SimConfig
@@ -209,14 +211,14 @@ def make_env(
     ``config`` supplies what a step needs (``dt``, ``start``, ``load_signal``, the solver
     options, ``fall_height`` / ``fall_tilt``, ``cpg_integrator`` / ``cpg_substeps``,
     ``swing_rule``, ``record_qpos``); its duration and recording settings are for
-    :func:`~quadgait.sim.simulate` and unused here. ``model`` (an ``mjx.Model`` of ``body``'s
+    :func:`~quadgait.engines.simulate.simulate` and unused here. ``model`` (an ``mjx.Model`` of ``body``'s
     structure, e.g. a body variant's, :meth:`quadgait.body.BodyBatch.model`) replaces
     ``body.mjx_model``; the config's solver options are applied to it either way.
     ``home_qpos`` [nq] replaces the start posture. ``differentiable=True`` lets ``jax.grad``
     through the physics (module docstring); its forward numbers match the default's to
-    float32 rounding, not bit for bit. ``profile`` (:class:`quadgait.profile.Profile` of this
+    float32 rounding, not bit for bit. ``profile`` (:class:`quadgait.model.profile.Profile` of this
     set: times [K], values {field: [K]}) varies those parameters over time: each step's
-    controller update uses their values at the step's start (:mod:`quadgait.ramp`).
+    controller update uses their values at the step's start (:mod:`quadgait.workflows.ramp`).
     """
     with jax.ensure_compile_time_eval():  # concrete arrays even when first called inside a trace (jit, grad)
         body = body if body is not None else default_body()  # (cached: a traced model would leak)
@@ -349,12 +351,12 @@ def trunk_velocity(state: EnvState) -> jax.Array:
 
 
 def foot_forces(state: EnvState) -> jax.Array:
-    """Normal force on each foot after the last step (:func:`quadgait.sim.foot_loads`), N, [..., 4]."""
+    """Normal force on each foot after the last step (:func:`quadgait.engines.common.foot_loads`), N, [..., 4]."""
     return state.feet
 
 
 def contacts(state: EnvState) -> jax.Array:
-    """Which feet touch the floor: normal force above :data:`~quadgait.sim.CONTACT_FORCE_MIN`, bool [..., 4]."""
+    """Which feet touch the floor: normal force above :data:`~quadgait.engines.common.CONTACT_FORCE_MIN`, bool [..., 4]."""
     return state.feet > CONTACT_FORCE_MIN
 
 
@@ -376,3 +378,110 @@ def fell(state: EnvState) -> jax.Array:
 def diverged(state: EnvState) -> jax.Array:
     """Whether the state went non-finite (or too fast); it is then frozen at its last finite state."""
     return state.diverged_time >= 0
+
+
+# --- the batched rollout ------------------------------------------------------------
+
+
+def make_rollout(body: Body, config: SimConfig, variant_keys: tuple[int, ...] = ()):
+    """A jitted ``rollout(params, seeds, variant_leaves, home_qpos) -> (Recording, fell_step, diverged_step, work, mass)``.
+
+    ``fell_step`` / ``diverged_step`` are int32 step counts (-1: did not happen).
+
+    The whole batch on one device; :func:`simulate` splits it over the CPU cores
+    (:mod:`quadgait.devices`).
+
+    ``params`` fields are [B]; ``seeds`` int [B]; ``variant_leaves`` maps the leaf
+    indices ``variant_keys`` of the body's MJX model to [B, ...] stacks (see
+    :class:`~quadgait.body.BodyBatch`); ``home_qpos`` [B, nq] are the start postures.
+    Each set runs the environment's step (:func:`quadgait.engines.mjx.make_env`), vmapped.
+    """
+    return jax.jit(_batched_rollout(body, config, variant_keys))
+
+
+def _batched_rollout(body: Body, config: SimConfig, variant_keys: tuple[int, ...]):
+    """The vmapped (not yet jitted) rollout of :func:`make_rollout`: per set, ``env.reset`` and a
+    ``lax.scan`` of ``env.step`` (:func:`quadgait.engines.mjx.make_env`) recording ``env.record``."""
+    config = config.validate(body)
+    pre, every, samples = config.steps(body)
+    blocks = pre // every + samples
+    flat, treedef = jax.tree_util.tree_flatten(body.mjx_model)
+
+    def one(params: Params, seed: jax.Array, leaves: dict[int, jax.Array], home: jax.Array,
+            profile: Any = None):
+        model_flat = list(flat)
+        for i in variant_keys:
+            model_flat[i] = leaves[i]
+        model = jax.tree_util.tree_unflatten(treedef, model_flat)
+        # The env's step is the fused step (controller -> mjx.step, quadgait.engines.mjx.make_env),
+        # with the config's solver options applied to the variant's model.
+        env = make_env(params, body, config, model=model, home_qpos=home, profile=profile)
+        state = env.reset(jax.random.key(seed))
+
+        # One loop over blocks of `every` steps, recording after each block into a
+        # buffer that holds only the final `samples` blocks: the fused step is traced
+        # once, and no state history is kept. Blocks before the window write slot 0,
+        # which the window's first block then overwrites: no branch in the loop (a
+        # lax.cond here cost 11 % of the rollout's speed, B = 256, side by side).
+        buffer = jax.tree_util.tree_map(
+            lambda x: jnp.zeros((samples,) + x.shape, x.dtype), jax.eval_shape(env.record, state)
+        )
+
+        def block(carry, i):
+            s, buf = carry
+            j = i - (blocks - samples)  # the sample index; < 0 before the window
+            # Work from the first sample on (j >= 1): the interval of the distance it is divided by.
+            s = jax.lax.fori_loop(0, every, lambda _, x: env.step(x, j >= 1), s)
+            slot = jnp.maximum(j, 0)
+            buf = jax.tree_util.tree_map(
+                lambda bb, r: jax.lax.dynamic_update_index_in_dim(bb, r, slot, 0), buf, env.record(s)
+            )
+            return (s, buf), None
+
+        (state, rec), _ = jax.lax.scan(block, (state, buffer), jnp.arange(blocks))
+        mass = jnp.sum(env.model.body_mass)
+        return rec, state.fell_time, state.diverged_time, state.work, mass
+
+    return jax.vmap(one)
+
+
+class _Runner:
+    """The batched rollout of one (body, config, variant keys), made ready per argument shape.
+
+    Per shape, a jitted call (one device) and a pmapped one (a part per device) of the
+    same program: the saved ``jax.export`` program when the compilation cache is on
+    (:func:`quadgait.cache.exported`: no tracing in a new process), else the traced one.
+    """
+
+    def __init__(self, body: Body, config: SimConfig, variant_keys: tuple[int, ...]) -> None:
+        batched = _batched_rollout(body, config, variant_keys)
+        self.keys = variant_keys
+
+        # Leaves as a tuple: jax.export keys dicts by str only. A profile (parameters over time) may follow.
+        def program(params, seeds, leaves: tuple, home, *profile):
+            return batched(params, seeds, dict(zip(variant_keys, leaves)), home, *profile)
+
+        self.program = program
+        self.key = ("quadgait.engines.simulate rollout", body.xml_hash, repr(config), variant_keys)
+        self._ready: dict[Any, tuple[Any, Any]] = {}
+
+    def _flat(self, args: Any) -> Any:
+        params, seeds, leaves, home, *profile = args  # (a Profile after them: parameters over time)
+        return (params, seeds, tuple(leaves[k] for k in self.keys), home, *profile)
+
+    def calls(self, args: Any) -> tuple[Any, Any]:
+        """(jitted, pmapped) for arguments ``(params, seeds, leaves, home)`` shaped like ``args`` (one device's part)."""
+        flat_args = self._flat(args)
+        leaves, tree = jax.tree_util.tree_flatten(flat_args)
+        shape = (tree, tuple((np.shape(x), str(x.dtype)) for x in leaves))
+        if shape not in self._ready:
+            program = cache.exported(self.program, flat_args, self.key) or self.program
+            single, parallel = jax.jit(program), jax.pmap(program)
+            self._ready[shape] = (lambda *a: single(*self._flat(a)), lambda *a: parallel(*self._flat(a)))
+        return self._ready[shape]
+
+
+@functools.lru_cache(maxsize=16)
+def _compiled(body: Body, config: SimConfig, variant_keys: tuple[int, ...]) -> _Runner:
+    return _Runner(body, config, variant_keys)
+

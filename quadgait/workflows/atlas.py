@@ -2,7 +2,7 @@
 
 CMA-MAE (Fontaine & Nikolaidis 2023) with the ``ribs`` library: a few CMA-ES emitters
 propose parameter sets in the unit cube of the ``--vary`` bounds (the conventions of
-:mod:`quadgait.search`); each generation's candidates, times ``seeds`` CPG starts, run as
+:mod:`quadgait.workflows.search`); each generation's candidates, times ``seeds`` CPG starts, run as
 one batch of the simulator; each candidate is placed in a grid of *measures* and kept
 when it is the most regular set found in its cell.
 
@@ -13,7 +13,7 @@ Measures of a candidate (from its starts that show its most common gait family):
 - ``fore_lag``: RF - LF touchdown phase, and ``hind_lag``: RH - LH, each in [0, 1) over
   ``lag_cells`` cells (trot and walks 0.5 / 0.5; canters and gallops split a pair).
 
-Quality (maximised): minus the objective (lower is better, :func:`quadgait.search.score`;
+Quality (maximised): minus the objective (lower is better, :func:`quadgait.workflows.search.score`;
 ``regular`` by default, or any sum such as ``pattern:canter+regular``), the worst over
 the candidate's starts, minus the fraction of starts that do not show its gait family.
 A symmetric body takes its lead (left or right) from the CPG start, so agreement counts
@@ -41,13 +41,24 @@ from typing import Any
 
 import numpy as np
 
+from quadgait.analysis.gait import GAIT_SOURCES, LEGS, source_columns
 from quadgait.body import Body
 from quadgait.errors import QuadgaitError
-from quadgait.gait import GAIT_SOURCES, LEGS, source_columns
-from quadgait.search import (CANDIDATE_OBJECTIVES, Vary, _atomic_pickle, _candidates_table, _check_headline,
-                             _evaluate_headline, _start_point, parse_objective, prepare_output, score, spec_digest,
-                             spec_json)
-from quadgait.sweep import Axis, SweepSpec, run_chunk, write_atomic
+from quadgait.workflows.search import (
+    CANDIDATE_OBJECTIVES,
+    Vary,
+    _atomic_pickle,
+    _candidates_table,
+    _check_headline,
+    _evaluate_headline,
+    _start_point,
+    parse_objective,
+    prepare_output,
+    score,
+    spec_digest,
+    spec_json,
+)
+from quadgait.workflows.sweep import Axis, SweepSpec, run_chunk, write_atomic
 
 __all__ = ["AtlasSpec", "AtlasError", "AtlasReport", "run_atlas", "read_elites", "family", "coverage_plot"]
 
@@ -94,7 +105,7 @@ class AtlasSpec:
     start: str = "random"
     load_signal: str = "foot_normal"
     engine: str = "mjx"
-    swing_rule: str = "flexor_over_extensor"  # quadgait.cpg.SWING_RULES
+    swing_rule: str = "flexor_over_extensor"  # quadgait.model.cpg.SWING_RULES
     model: str | None = None
     start_values: tuple[tuple[str, float], ...] = ()  # start point (column, value); default: the base values
     schedule: str | None = None  # the headline objective's speed schedule; None: the bundled one
@@ -319,7 +330,7 @@ def run_atlas(
     """
     import pandas as pd
 
-    from quadgait.sweep import check_design
+    from quadgait.workflows.sweep import check_design
 
     spec = spec.validate()
     sweep_spec = spec.sweep_spec()
@@ -327,7 +338,7 @@ def run_atlas(
     x0 = _start_point(spec, body)  # the base values in the unit cube (AtlasSpec has search's fields)
     probe = _candidates_table(spec, np.stack([np.zeros(len(spec.vary)), np.ones(len(spec.vary)), x0]), 0)
     check_design(dataclasses.replace(sweep_spec, chunk=len(probe)), probe, body)
-    from quadgait.summary import provenance
+    from quadgait.analysis.summary import provenance
 
     out = Path(out)
     state_path = out / "state.pkl"
@@ -368,7 +379,7 @@ def run_atlas(
     grid = spec.grid()
     per_candidate = spec.seeds
     if spec.objective in CANDIDATE_OBJECTIVES:
-        from quadgait.headline import Headline
+        from quadgait.workflows.headline import Headline
 
         per_candidate = Headline(starts=spec.seeds).runs_per_candidate()
     return AtlasReport(out=out, generations_run=ran, generations_done=generation, cells_filled=len(elites),
@@ -385,7 +396,7 @@ def coverage_plot(elites, spec: AtlasSpec, path: str | Path | None = None):
     and the best regularity there (colour: quality, higher is better)."""
     from matplotlib.figure import Figure
 
-    from quadgait.gait import GAIT_NAMES
+    from quadgait.analysis.gait import GAIT_NAMES
 
     gaits = [g for g in GAIT_NAMES if g in set(elites["gait"])]
     edges = np.linspace(spec.speed_low, spec.speed_high, spec.speed_cells + 1)

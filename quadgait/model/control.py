@@ -1,16 +1,16 @@
 """PD control of each leg and the sensory feedback to its CPG, Eqs. (8)-(10) and feed2.
 
 Pure functions over arrays of the four legs (LF, LH, RF, RH), [..., 4]; ``swing`` is the
-bool from :func:`quadgait.cpg.in_swing` (docs/model.md, reading 3). Written once for NumPy and
-JAX, like :mod:`quadgait.cpg`: the array library follows the arguments.
+bool from :func:`quadgait.model.cpg.in_swing` (docs/model.md, reading 3). Written once for NumPy and
+JAX, like :mod:`quadgait.model.cpg`: the array library follows the arguments.
 """
 
 from __future__ import annotations
 
 from typing import Any
 
-from quadgait.cpg import namespace
-from quadgait.params import Params
+from quadgait.model.cpg import namespace
+from quadgait.model.params import Params
 
 __all__ = ["hip_torque", "knee_force", "hip_feedback", "load_feedback"]
 

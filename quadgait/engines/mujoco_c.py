@@ -4,12 +4,12 @@
 run by its own Python thread. Each physics step of a part is one ``mujoco.rollout`` call,
 one step long, on that thread (its C loop sets each set's state, steps it, and copies the
 new state and sensors out, with the GIL released); between calls the controller
-(:mod:`quadgait.controller`, the same functions the fused MJX step traces) runs on all the
+(:mod:`quadgait.model.controller`, the same functions the fused MJX step traces) runs on all the
 part's sets at once in NumPy, float64.
 
 - Foot loads come from one touch sensor per foot (a sphere site 1.5 x the foot's radius
   around it: the normal force of the foot's contacts, as the MJX engine's
-  :func:`quadgait.sim.foot_loads`), the knee axial load from ``actuatorfrc`` sensors; a
+  :func:`quadgait.engines.common.foot_loads`), the knee axial load from ``actuatorfrc`` sensors; a
   touch sensor over the trunk's geom adds trunk-floor contact to the fall test. The
   sensors are added to a copy of the body (:func:`engine_model`); the MJX model stays
   without them.
@@ -38,13 +38,14 @@ import mujoco
 import numpy as np
 from mujoco import rollout as mj_rollout
 
-from quadgait import cpg, devices
+from quadgait import devices
 from quadgait._choices import LEGS
 from quadgait.body import Body, variant_model
-from quadgait.controller import Sensors, make_controller, per_set
 from quadgait.errors import BodyError, ConfigError
-from quadgait.params import Params
-from quadgait.profile import Profile, values_at
+from quadgait.model import cpg
+from quadgait.model.controller import Sensors, make_controller, per_set
+from quadgait.model.params import Params
+from quadgait.model.profile import Profile, values_at
 
 __all__ = ["engine_model", "run", "FOOT_SITE_SCALE", "SENSORS"]
 
@@ -130,8 +131,8 @@ def _check_warmstart_recovery(m: mujoco.MjModel, config: Any) -> None:
 
 
 def _configure(m: mujoco.MjModel, config: Any) -> None:
-    """SimConfig's solver settings and time step (:func:`quadgait.sim.solver_options`, as for MJX); auto-reset off."""
-    from quadgait.sim import solver_options
+    """SimConfig's solver settings and time step (:func:`quadgait.engines.common.solver_options`, as for MJX); auto-reset off."""
+    from quadgait.engines.common import solver_options
 
     for name, value in solver_options(config).items():
         setattr(m.opt, name, value)
@@ -169,7 +170,7 @@ def run(body: Body, config: Any, params: Params, seeds: np.ndarray, body_values:
 
     ``params`` fields are [B]; ``seeds`` [B]; ``body_values`` name -> [B] (empty: the body
     itself); ``home`` [B, nq] start postures. Steps are int (-1: did not happen).
-    ``profile`` (:class:`quadgait.profile.Profile`, [B, K]): parameters that vary over time,
+    ``profile`` (:class:`quadgait.model.profile.Profile`, [B, K]): parameters that vary over time,
     evaluated before every control update; None: constant parameters, the loop unchanged.
 
     The batch is split into one contiguous part per thread (``threads``, default the
@@ -178,7 +179,7 @@ def run(body: Body, config: Any, params: Params, seeds: np.ndarray, body_values:
     controller work proceeds: the controller's time overlaps the physics. Sets never
     interact, so the numbers do not depend on the split.
     """
-    from quadgait.sim import Recording
+    from quadgait.engines.simulate import Recording
 
     size = int(seeds.shape[0])
     models = _models(body, config, body_values, size)
@@ -208,7 +209,7 @@ def run(body: Body, config: Any, params: Params, seeds: np.ndarray, body_values:
 def _run_part(body: Body, config: Any, params: Params, c: cpg.CPGState, models: list[mujoco.MjModel],
               state: np.ndarray, profile: Profile | None = None) -> tuple[Any, np.ndarray, np.ndarray, np.ndarray]:
     """The closed loop of one part of the batch on the calling thread (see :func:`run`)."""
-    from quadgait.sim import (
+    from quadgait.engines.common import (
         CONTACT_FORCE_MIN,
         DIVERGED_SPEED,
         Recording,
@@ -262,7 +263,7 @@ def _run_part(body: Body, config: Any, params: Params, c: cpg.CPGState, models: 
         for n in range(1, total + 1):
             dtheta, dlength = state[:, hip_v], state[:, knee_v]
             sensors = Sensors(state[:, hip_q], dtheta, state[:, knee_q], dlength, load)
-            if profile is not None:  # the parameters at this update's time (quadgait.profile)
+            if profile is not None:  # the parameters at this update's time (quadgait.model.profile)
                 now = values_at(profile, (n - 1) * dt)
                 controller = make_controller(dataclasses.replace(
                     params, **{k: np.repeat(v[:, None], 4, axis=1) for k, v in now.items()}), **options)

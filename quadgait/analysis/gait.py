@@ -135,6 +135,9 @@ from typing import NamedTuple
 import numpy as np
 
 from quadgait import _choices
+from quadgait.engines.common import (
+    heading_distance,  # trunk geometry, shared with Rollout.distance
+)
 
 LEGS = _choices.LEGS
 GAIT_NAMES = (
@@ -223,7 +226,7 @@ GAIT_SOURCES = _choices.GAIT_SOURCES
 
 
 def source_columns(source: str) -> dict[str, str]:
-    """The result-table columns (:func:`quadgait.summary.to_frame`) holding a gait source's
+    """The result-table columns (:func:`quadgait.analysis.summary.to_frame`) holding a gait source's
     fields, by the footfall column's name: ``gait``, ``phase_spread``, ``phase_<leg>`` and
     ``duty_<leg>`` (``"cpg"``: ``cpg_gait``, ``cpg_phase_spread``, ...)."""
     if source not in GAIT_SOURCES:
@@ -825,25 +828,6 @@ def _plain(v):
 
 
 # --- analysis ---------------------------------------------------------------------
-def heading_distance(trunk_pos, trunk_quat):
-    """Distance run along the trunk's heading from the first sample to the last (m), [B] (or scalar for [T, 3]).
-
-    Each interval's horizontal displacement is projected onto the trunk's heading (its x
-    axis in the floor plane, averaged over the interval's two samples), so a run that
-    drifts in yaw is not read as slow, and sideways sway does not count as progress.
-    """
-    pos = np.asarray(trunk_pos, np.float64)
-    q = np.asarray(trunk_quat, np.float64)
-    w, x, y, z = (q[..., i] for i in range(4))
-    hx, hy = 1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y + w * z)  # world x, y of the trunk's x axis
-    mx, my = hx[..., 1:] + hx[..., :-1], hy[..., 1:] + hy[..., :-1]
-    norm = np.hypot(mx, my)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        ux, uy = np.where(norm > 0, mx / norm, 1.0), np.where(norm > 0, my / norm, 0.0)
-    d = np.diff(pos, axis=-2)
-    return np.sum(d[..., 0] * ux + d[..., 1] * uy, axis=-1)
-
-
 def _pitch_roll(quat):
     """Pitch (body x axis elevation, nose up > 0), roll (body y elevation, left up > 0)."""
     w, x, y, z = (quat[..., i].astype(np.float64) for i in range(4))

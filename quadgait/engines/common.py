@@ -1,30 +1,19 @@
-"""The batched rollout: CPG + PD + feedback + physics, over time, for B sets at once.
+"""The engines' contract: what both engines (:mod:`.mjx`, :mod:`.mujoco_c`) read and return.
 
-Two engines run the same controller (:mod:`quadgait.controller`), chosen by
-``SimConfig.engine``: ``"mjx"`` (the default, below) fuses it with ``mjx.step`` in one
-jitted, vmapped function (float32); ``"mujoco"`` steps MuJoCo C physics (float64) for all
-sets in parallel threads with the controller in NumPy between steps
-(:mod:`quadgait.mujoco_engine`). Both return the same :class:`Rollout`.
-
-One control update per physics step (Euler, dt = 1 ms by default): read the hip angles,
-linear-joint lengths and leg loads from the MJX state, advance the CPG (Eqs. 1-7) with
-the feedback (Eq. 10 and feed2), pick swing/stance (docs/model.md, reading 3), compute the
-PD torques and forces (Eqs. 8-9), and step the physics. That step is the environment's,
-``quadgait.env.make_env(...).step`` (:mod:`quadgait.env`, the public pure functions
-``reset`` / ``step``), not a copy of it. ``jax.lax.scan`` runs it over time and
-``jax.vmap`` over parameter sets (and body variants); the batch is one jitted call on
-one device, or split over the CPU cores' devices with ``pmap`` (:mod:`quadgait.devices`).
+:class:`SimConfig` (the static settings of a rollout), :class:`Recording` (what one env records
+per sample), :class:`Rollout` (the result of :func:`quadgait.engines.simulate.simulate`), the
+contact threshold, the divergence bound, the fall geometry (:func:`trunk_box`,
+:func:`lowest_corner`), the foot loads read from MJX contacts, the solver options and the
+explicit-PD stability check.
 
 Only what gait analysis needs is recorded, at ``record_interval`` over the final
-``record_window`` seconds (:class:`Recording`); the MJX state history is never kept.
-Memory per set: the MJX state (about :data:`STATE_BYTES_ESTIMATE` bytes while running)
-plus :data:`RECORD_BYTES_PER_SAMPLE` bytes per recorded sample, e.g. 4 s at 2 ms ->
-2000 samples -> 136 kB per set; 1024 sets -> 139 MB.
+``record_window`` seconds; the state history is never kept. Memory per set: the MJX state
+(about :data:`STATE_BYTES_ESTIMATE` bytes while running) plus :data:`RECORD_BYTES_PER_SAMPLE`
+bytes per recorded sample, e.g. 4 s at 2 ms -> 2000 samples -> 136 kB per set.
 
-Faults stay local: a set whose state goes non-finite is frozen at its last finite state
-and flagged ``diverged``; one whose trunk drops, tips over or touches the floor is
-flagged ``fell`` (with the time). No operation mixes sets, so a faulty set cannot change
-another's numbers.
+Faults stay local: a set whose state goes non-finite is frozen at its last finite state and
+flagged ``diverged``; one whose trunk drops, tips over or touches the floor is flagged ``fell``
+(with the time). No operation mixes sets, so a faulty set cannot change another's numbers.
 """
 
 from __future__ import annotations
@@ -32,8 +21,6 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
-import time
-from collections.abc import Sequence
 from typing import Any, NamedTuple
 
 import jax
@@ -41,23 +28,28 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 
-from quadgait import cache, cpg, devices
+from quadgait import cache
 from quadgait._choices import CPG_STARTS, ENGINES, LOAD_SIGNALS
-from quadgait.body import Body, BodyBatch, default_body
+from quadgait.body import Body, default_body, variant_model
 from quadgait.errors import ConfigError, ParameterError
-from quadgait.params import TABLE1, Params, batch_size, broadcast, take
+from quadgait.model import cpg
+from quadgait.model.params import Params, batch_size
 
 __all__ = [
     "SimConfig",
     "Recording",
     "Rollout",
     "LOAD_SIGNALS",
-    "CONTACT_FORCE_MIN",
-    "RECORD_BYTES_PER_SAMPLE",
-    "make_rollout",
-    "simulate",
-    "foot_loads",
     "ENGINES",
+    "CONTACT_FORCE_MIN",
+    "DIVERGED_SPEED",
+    "RECORD_BYTES_PER_SAMPLE",
+    "foot_loads",
+    "solver_options",
+    "trunk_box",
+    "trunk_up_row",
+    "lowest_corner",
+    "heading_distance",
     "check_pd_stability",
     "joint_inverse_inertia",
 ]
@@ -102,7 +94,7 @@ class SimConfig:
     fall_tilt: float = math.radians(60.0)  # trunk tilted past this (rad): fell
     record_qpos: bool = False  # also record the full qpos (for rendering); off in sweeps
     engine: str = "mjx"  # physics engine, see ENGINES
-    # How the CPG advances over a physics step (quadgait.cpg.INTEGRATORS). Exponential Euler: on the
+    # How the CPG advances over a physics step (quadgait.model.cpg.INTEGRATORS). Exponential Euler: on the
     # reference sweep at 1 ms its stride periods lie a median 0.45 % from a 0.25 ms run, explicit Euler's
     # 0.89 % (4 Euler substeps 0.78 %), at the cost of explicit Euler (experiments/engine_check.py).
     cpg_integrator: str = "exponential"
@@ -227,10 +219,8 @@ class Rollout:
     def distance(self) -> np.ndarray:
         """Distance run along the trunk's heading from the first sample to the last (m), [B].
 
-        :func:`quadgait.gait.heading_distance`: yaw drift does not read as slowness.
+        :func:`heading_distance`: yaw drift does not read as slowness.
         """
-        from quadgait.gait import heading_distance
-
         return heading_distance(self.recording.trunk_pos, self.recording.trunk_quat)
 
     def cost_of_transport(self) -> np.ndarray:
@@ -358,106 +348,6 @@ def lowest_corner(height: Any, up: tuple, pos: np.ndarray | None, rot: np.ndarra
     return centre - drop
 
 
-def make_rollout(body: Body, config: SimConfig, variant_keys: tuple[int, ...] = ()):
-    """A jitted ``rollout(params, seeds, variant_leaves, home_qpos) -> (Recording, fell_step, diverged_step, work, mass)``.
-
-    ``fell_step`` / ``diverged_step`` are int32 step counts (-1: did not happen).
-
-    The whole batch on one device; :func:`simulate` splits it over the CPU cores
-    (:mod:`quadgait.devices`).
-
-    ``params`` fields are [B]; ``seeds`` int [B]; ``variant_leaves`` maps the leaf
-    indices ``variant_keys`` of the body's MJX model to [B, ...] stacks (see
-    :class:`~quadgait.body.BodyBatch`); ``home_qpos`` [B, nq] are the start postures.
-    Each set runs the environment's step (:func:`quadgait.env.make_env`), vmapped.
-    """
-    return jax.jit(_batched_rollout(body, config, variant_keys))
-
-
-def _batched_rollout(body: Body, config: SimConfig, variant_keys: tuple[int, ...]):
-    """The vmapped (not yet jitted) rollout of :func:`make_rollout`: per set, ``env.reset`` and a
-    ``lax.scan`` of ``env.step`` (:func:`quadgait.env.make_env`) recording ``env.record``."""
-    from quadgait.env import make_env  # quadgait.env builds on this module
-
-    config = config.validate(body)
-    pre, every, samples = config.steps(body)
-    blocks = pre // every + samples
-    flat, treedef = jax.tree_util.tree_flatten(body.mjx_model)
-
-    def one(params: Params, seed: jax.Array, leaves: dict[int, jax.Array], home: jax.Array,
-            profile: Any = None):
-        model_flat = list(flat)
-        for i in variant_keys:
-            model_flat[i] = leaves[i]
-        model = jax.tree_util.tree_unflatten(treedef, model_flat)
-        # The env's step is the fused step (controller -> mjx.step, quadgait.env.make_env),
-        # with the config's solver options applied to the variant's model.
-        env = make_env(params, body, config, model=model, home_qpos=home, profile=profile)
-        state = env.reset(jax.random.key(seed))
-
-        # One loop over blocks of `every` steps, recording after each block into a
-        # buffer that holds only the final `samples` blocks: the fused step is traced
-        # once, and no state history is kept. Blocks before the window write slot 0,
-        # which the window's first block then overwrites: no branch in the loop (a
-        # lax.cond here cost 11 % of the rollout's speed, B = 256, side by side).
-        buffer = jax.tree_util.tree_map(
-            lambda x: jnp.zeros((samples,) + x.shape, x.dtype), jax.eval_shape(env.record, state)
-        )
-
-        def block(carry, i):
-            s, buf = carry
-            j = i - (blocks - samples)  # the sample index; < 0 before the window
-            # Work from the first sample on (j >= 1): the interval of the distance it is divided by.
-            s = jax.lax.fori_loop(0, every, lambda _, x: env.step(x, j >= 1), s)
-            slot = jnp.maximum(j, 0)
-            buf = jax.tree_util.tree_map(
-                lambda bb, r: jax.lax.dynamic_update_index_in_dim(bb, r, slot, 0), buf, env.record(s)
-            )
-            return (s, buf), None
-
-        (state, rec), _ = jax.lax.scan(block, (state, buffer), jnp.arange(blocks))
-        mass = jnp.sum(env.model.body_mass)
-        return rec, state.fell_time, state.diverged_time, state.work, mass
-
-    return jax.vmap(one)
-
-
-class _Runner:
-    """The batched rollout of one (body, config, variant keys), made ready per argument shape.
-
-    Per shape, a jitted call (one device) and a pmapped one (a part per device) of the
-    same program: the saved ``jax.export`` program when the compilation cache is on
-    (:func:`quadgait.cache.exported`: no tracing in a new process), else the traced one.
-    """
-
-    def __init__(self, body: Body, config: SimConfig, variant_keys: tuple[int, ...]) -> None:
-        batched = _batched_rollout(body, config, variant_keys)
-        self.keys = variant_keys
-
-        # Leaves as a tuple: jax.export keys dicts by str only. A profile (parameters over time) may follow.
-        def program(params, seeds, leaves: tuple, home, *profile):
-            return batched(params, seeds, dict(zip(variant_keys, leaves)), home, *profile)
-
-        self.program = program
-        self.key = ("quadgait.sim rollout", body.xml_hash, repr(config), variant_keys)
-        self._ready: dict[Any, tuple[Any, Any]] = {}
-
-    def _flat(self, args: Any) -> Any:
-        params, seeds, leaves, home, *profile = args  # (a Profile after them: parameters over time)
-        return (params, seeds, tuple(leaves[k] for k in self.keys), home, *profile)
-
-    def calls(self, args: Any) -> tuple[Any, Any]:
-        """(jitted, pmapped) for arguments ``(params, seeds, leaves, home)`` shaped like ``args`` (one device's part)."""
-        flat_args = self._flat(args)
-        leaves, tree = jax.tree_util.tree_flatten(flat_args)
-        shape = (tree, tuple((np.shape(x), str(x.dtype)) for x in leaves))
-        if shape not in self._ready:
-            program = cache.exported(self.program, flat_args, self.key) or self.program
-            single, parallel = jax.jit(program), jax.pmap(program)
-            self._ready[shape] = (lambda *a: single(*self._flat(a)), lambda *a: parallel(*self._flat(a)))
-        return self._ready[shape]
-
-
 def joint_inverse_inertia(model: mujoco.MjModel, body: Body, qpos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(hip, knee) diagonal of the inverse joint-space inertia M^-1 at ``qpos``, [4] each (1/(kg m^2), 1/kg).
 
@@ -480,8 +370,6 @@ def joint_inverse_inertia(model: mujoco.MjModel, body: Body, qpos: np.ndarray) -
 @functools.lru_cache(maxsize=256)
 def _inverse_inertia(body: Body, values: tuple[tuple[str, float], ...], knee: float) -> tuple[float, float]:
     """Largest hip and knee (M^-1)_ii of a body variant in its start posture with every knee at length ``knee``."""
-    from quadgait.body import variant_model
-
     model = variant_model(body, dict(values)) if values else body.mj_model
     key = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_KEY, "home")
     qpos = np.array(model.key_qpos[key] if key >= 0 else model.qpos0)
@@ -526,112 +414,22 @@ def check_pd_stability(params: Params, body: Body, config: SimConfig, body_value
                 )
 
 
-@functools.lru_cache(maxsize=16)
-def _compiled(body: Body, config: SimConfig, variant_keys: tuple[int, ...]) -> _Runner:
-    return _Runner(body, config, variant_keys)
 
 
-def simulate(
-    params: Params = TABLE1,
-    *,
-    seeds: int | Sequence[int] | np.ndarray | None = None,
-    body: Body | BodyBatch | None = None,
-    config: SimConfig = SimConfig(),
-    validate: bool = True,
-    profile: Any = None,
-) -> Rollout:
-    """Run B parameter sets (fields scalar or [B]) in one batched call of ``config.engine``.
+def heading_distance(trunk_pos, trunk_quat):
+    """Distance run along the trunk's heading from the first sample to the last (m), [B] (or scalar for [T, 3]).
 
-    ``seeds`` (int or [B]; default 0 for every set) draws each set's random CPG start,
-    so a set's numbers do not depend on its place in the batch. ``body`` is a
-    :class:`~quadgait.body.Body` (all sets) or a :class:`~quadgait.body.BodyBatch` of
-    size B or 1. ``validate=False`` skips the parameter check (for fault-isolation
-    tests: a NaN set is then flagged ``diverged``) and the PD stability check
-    (:func:`check_pd_stability`).
-
-    ``profile`` (:class:`quadgait.profile.Profile`, times and values [B, K]): model parameters
-    that vary over time, evaluated before every control update (:mod:`quadgait.ramp`). Its
-    parameters' constant values are ignored. A profile whose values do not change in time is
-    folded into the constant parameters: the constant path, bit for bit.
+    Each interval's horizontal displacement is projected onto the trunk's heading (its x
+    axis in the floor plane, averaged over the interval's two samples), so a run that
+    drifts in yaw is not read as slow, and sideways sway does not count as progress.
     """
-    body = body if body is not None else default_body()
-    variants = body if isinstance(body, BodyBatch) else None
-    base = variants.base if variants else body
-    if validate:
-        params.validate()
-    config = config.validate(base)
-    seed_arr = np.atleast_1d(np.asarray(0 if seeds is None else seeds))
-    if seed_arr.ndim != 1 or not np.issubdtype(seed_arr.dtype, np.integer):
-        raise ParameterError("seeds must be an integer or a 1-D list of integers")
-    if np.any(seed_arr < 0) or np.any(seed_arr >= 2**32):
-        raise ParameterError("seeds must be in [0, 2**32)")
-    sizes = {
-        "parameter sets": batch_size(params) or 1,
-        "seeds": len(seed_arr),
-        "body variants": variants.size if variants is not None else 1,
-    }
-    size = max(sizes.values())
-    for what, n in sizes.items():
-        if n not in (1, size):
-            shown = ", ".join(f"{k} {v}" for k, v in sizes.items())
-            raise ParameterError(f"batch sizes disagree ({shown}): each must be 1 or the same B")
-    p = broadcast(params if (batch_size(params) or 1) == size else take(params, 0), size)
-    seed_arr = np.broadcast_to(seed_arr, (size,)).astype(np.uint32)
-    if profile is not None:
-        from quadgait.profile import fold_constant, validate_profile
-
-        p, profile = fold_constant(p, validate_profile(profile, size))
-
-    if variants is not None:
-        keys = tuple(sorted(variants.leaves))
-        reps = size if variants.size == 1 else 1
-        leaves = {i: jnp.repeat(v, reps, axis=0) for i, v in variants.leaves.items()}
-        home = np.repeat(variants.home_qpos, reps, axis=0)
-        body_values = {k: np.repeat(v, reps) for k, v in variants.values.items()}
-    else:
-        keys, leaves, body_values = (), {}, {}
-        home = np.broadcast_to(base.home_qpos, (size, base.home_qpos.shape[0]))
-
-    if validate:
-        check_pd_stability(p, base, config, body_values)
-        if profile is not None:  # the gains at every knot
-            from quadgait.profile import at_knots
-
-            check_pd_stability(at_knots(p, profile), base, config,
-                               {k: np.repeat(v, profile.times.shape[1]) for k, v in body_values.items()})
-    start = time.perf_counter()
-    if config.engine == "mujoco":
-        from quadgait import mujoco_engine
-
-        rec, fell_step, div_step, work, mass = mujoco_engine.run(base, config, p, seed_arr, body_values, home,
-                                                                 profile=profile)
-    else:
-        runner = _compiled(base, config, keys)
-        args = (p, seed_arr, leaves, np.asarray(home, np.float32))
-        if profile is not None:  # float32 like the rest of the fused step
-            args += (type(profile)(profile.times.astype(np.float32),
-                                   {k: v.astype(np.float32) for k, v in profile.values.items()}),)
-        _, part, _ = devices.layout(size)
-        single, parallel = runner.calls(jax.tree_util.tree_map(lambda x: x[:part], args))
-        rec, fell_step, div_step, work, mass = devices.map_batch(single, parallel, args, size)
-    wall = time.perf_counter() - start
-    pre, every, samples = config.steps(base)
-    dt = config.timestep(base)
-    fell_step, div_step = np.asarray(fell_step, np.int64), np.asarray(div_step, np.int64)
-    return Rollout(
-        params=p,
-        seeds=seed_arr,
-        recording=rec,
-        fell=fell_step >= 0,
-        fell_time=np.where(fell_step >= 0, fell_step * dt, np.nan),
-        diverged=div_step >= 0,
-        diverged_time=np.where(div_step >= 0, div_step * dt, np.nan),
-        work=np.asarray(work, np.float64),
-        mass=np.asarray(mass, np.float64),
-        record_dt=every * dt,
-        record_start=(pre + every) * dt,
-        config=config,
-        body_values=body_values,
-        wall_time=wall,
-        env_steps=size * (pre + every * samples),
-    )
+    pos = np.asarray(trunk_pos, np.float64)
+    q = np.asarray(trunk_quat, np.float64)
+    w, x, y, z = (q[..., i] for i in range(4))
+    hx, hy = 1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y + w * z)  # world x, y of the trunk's x axis
+    mx, my = hx[..., 1:] + hx[..., :-1], hy[..., 1:] + hy[..., :-1]
+    norm = np.hypot(mx, my)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ux, uy = np.where(norm > 0, mx / norm, 1.0), np.where(norm > 0, my / norm, 0.0)
+    d = np.diff(pos, axis=-2)
+    return np.sum(d[..., 0] * ux + d[..., 1] * uy, axis=-1)

@@ -13,11 +13,12 @@ from typing import Any
 import jax
 import numpy as np
 
-from quadgait import devices, gait
+from quadgait import devices
 from quadgait._version import __version__
+from quadgait.analysis import gait
 from quadgait.body import Body, leg_lengths
-from quadgait.params import PARAMETER_INFO
-from quadgait.sim import Rollout, SimConfig
+from quadgait.engines.simulate import Rollout, SimConfig
+from quadgait.model.params import PARAMETER_INFO
 
 __all__ = ["analyze_rollout", "summarize", "to_frame", "provenance"]
 
@@ -130,7 +131,7 @@ def to_frame(rollout: Rollout, body: Body, analysis: gait.GaitAnalysis | None = 
     ``cpg_phase_spread``, ``cpg_duty_<leg>``, ``cpg_stride_period``, ``scuff_rate``,
     ``stutter_rate``, ``flight``, ``stride_period``, ``n_strides``, ``pitch_mean``,
     ``roll_mean``, ``tilt_LF_RH``, ``tilt_LH_RF``, ``work_J``, ``cot``, ``fell``,
-    ``fell_time``, ``diverged``, ``diverged_time``. See :mod:`quadgait.gait`.
+    ``fell_time``, ``diverged``, ``diverged_time``. See :mod:`quadgait.analysis.gait`.
     """
     import pandas as pd
 

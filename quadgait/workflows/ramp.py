@@ -3,17 +3,17 @@
 A ramp holds the speed command at ``speed_low`` for ``hold`` s, raises it linearly to
 ``speed_high`` over ``ramp_time`` s, holds it there for ``hold`` s, lowers it back over
 ``ramp_time`` s and holds it at ``speed_low`` for ``hold`` s (or follows explicit ``knots``).
-The command goes through the speed schedule (:mod:`quadgait.schedule`) to the seven speed
+The command goes through the speed schedule (:mod:`quadgait.inputs.schedule`) to the seven speed
 parameters at every control step: piecewise linear in time, with knots where the command
-crosses a schedule knot (:func:`speed_profile`, :mod:`quadgait.profile`). Any other model
+crosses a schedule knot (:func:`speed_profile`, :mod:`quadgait.model.profile`). Any other model
 parameter can ramp along the same time course (``param_ramps``: its value at the low end and
 at the high end), for example k2 at a constant speed.
 
-Each ramp is one set of a sweep (:mod:`quadgait.sweep`, so the same chunk files, manifest and
+Each ramp is one set of a sweep (:mod:`quadgait.workflows.sweep`, so the same chunk files, manifest and
 resume), its axes any model or body parameter and the ramp's own ``ramp_time``, ``hold``,
 ``speed_low`` and ``speed_high``. A chunk's table holds one row per analysis window
-(:mod:`quadgait.windows`), not one per set. :func:`run_ramp` then writes ``_transitions.parquet``
-(:func:`transition_table`) and the ribbon figure (:func:`quadgait.plot.ramp_ribbons`).
+(:mod:`quadgait.analysis.windows`), not one per set. :func:`run_ramp` then writes ``_transitions.parquet``
+(:func:`transition_table`) and the ribbon figure (:func:`quadgait.viz.plot.ramp_ribbons`).
 
 A set that falls ends its ramp there: its windows from the fall on are named ``fell``, and
 ``leg_reached`` says where on the ramp it fell (``up``, ``down``, or ``complete``).
@@ -27,17 +27,19 @@ from typing import Any
 
 import numpy as np
 
-from quadgait import windows as win
 from quadgait._choices import LEGS
+from quadgait.analysis import windows as win
+from quadgait.analysis.windows import WINDOW_COLUMNS
 from quadgait.errors import ParameterError, QuadgaitError
-from quadgait.profile import Profile, validate_profile
+from quadgait.model.profile import Profile, validate_profile
+from quadgait.workflows.sweep import RAMP_AXIS_NAMES
 
 __all__ = ["RAMP_AXES", "WINDOW_COLUMNS", "RampSettings", "ramp_knots", "speed_profile", "run_ramp_chunk",
            "transition_table",
            "run_ramp", "ramp_spec", "hysteresis", "hysteresis_lines",
            "RampError"]
 
-RAMP_AXES = ("ramp_time", "hold", "speed_low", "speed_high")
+RAMP_AXES = RAMP_AXIS_NAMES  # the per-set ramp axes, named where sweep axes are parsed
 TRANSITIONS = "_transitions.parquet"  # "_": pandas.read_parquet(out) reads the window chunks only
 
 
@@ -59,8 +61,13 @@ class RampSettings:
     hop: float = win.HOP_S
     persist: int = win.PERSIST
 
+    def run_chunk(self, spec, sets, body=None):
+        """A sweep chunk of ramps (:func:`run_ramp_chunk`): how :func:`quadgait.workflows.sweep.run_chunk` runs
+        a spec whose ``ramp`` is set, without the sweep module knowing ramps."""
+        return run_ramp_chunk(spec, sets, body)
+
     def validate(self) -> RampSettings:
-        from quadgait.params import PARAMETER_INFO
+        from quadgait.model.params import PARAMETER_INFO
 
         if self.knots:
             t = np.array([k[0] for k in self.knots], float)
@@ -117,7 +124,7 @@ def speed_profile(times: np.ndarray, commands: np.ndarray, fraction: np.ndarray,
     """The profile of the seven speed parameters (and the ramped ones) that follows each set's
     command through ``schedule``: exact, piecewise linear in time, with a knot wherever the
     command crosses one of the schedule's knot speeds. Commands outside the schedule are refused."""
-    from quadgait.schedule import SPEED_PARAMETERS
+    from quadgait.inputs.schedule import SPEED_PARAMETERS
 
     lo, hi = schedule.range
     bad = commands[(commands < lo - 1e-9) | (commands > hi + 1e-9)]
@@ -177,13 +184,13 @@ RAMP_CHUNK = 8  # ramps per chunk by default: a chunk of long runs finishes ever
 
 
 def ramp_spec(ramp: RampSettings, **settings: Any):
-    """The sweep (:class:`quadgait.sweep.SweepSpec`) of a ramp: every set one ramp, recorded whole.
+    """The sweep (:class:`quadgait.workflows.sweep.SweepSpec`) of a ramp: every set one ramp, recorded whole.
 
     ``settings`` are SweepSpec fields (axes, overrides, body_overrides, replicates, seed, engine,
     schedule, ...). The duration is the longest set's ramp; the chunk defaults to
     :data:`RAMP_CHUNK` sets. Refuses a bad ramp with one line (:class:`RampError`).
     """
-    from quadgait import sweep as sw
+    from quadgait.workflows import sweep as sw
 
     ramp = ramp.validate()
     for key in ("duration", "window", "ramp"):
@@ -204,13 +211,13 @@ def ramp_spec(ramp: RampSettings, **settings: Any):
 def run_ramp_chunk(spec, sets, body=None):
     """One block of ramps (at most ``spec.chunk``): the table of their analysis windows.
 
-    A pure function of the spec and the sets, as :func:`quadgait.sweep.run_chunk` is.
+    A pure function of the spec and the sets, as :func:`quadgait.workflows.sweep.run_chunk` is.
     """
     import pandas as pd
 
-    from quadgait import sweep as sw
     from quadgait.body import leg_lengths
-    from quadgait.sim import simulate
+    from quadgait.engines.simulate import simulate
+    from quadgait.workflows import sweep as sw
 
     spec = spec.resolved()
     body = body or spec.body()
@@ -332,22 +339,13 @@ def hysteresis_lines(transitions) -> list[str]:
 _TRANSITION_FIELDS = {"direction", "from", "to", "time", "speed_command", "speed_mps", "leg_reached"}
 
 
-# The columns of a ramp's window table that are not the set's own values (its id, seed and axes).
-WINDOW_COLUMNS = {
-    "set_id", "replicate", "seed", "window", "t_start", "t_end", "time", "direction", "speed_command", "speed_mps",
-    "gait", "family", "cpg_gait",
-    "gait_quality", "phase_spread", "stride_period", "fell", "leg_reached",
-    *(f"{p}_{leg}" for p in ("phase", "duty") for leg in LEGS),
-}
+def run_ramp(spec, out: str | Path, *, overwrite: bool = False, progress=None, on_start=None, map_chunks=None):
+    """Run (or resume) a ramp sweep into ``out``; then ``_transitions.parquet``.
 
-
-def run_ramp(spec, out: str | Path, *, overwrite: bool = False, progress=None, on_start=None, map_chunks=None,
-             plot: bool = True):
-    """Run (or resume) a ramp sweep into ``out``; then ``_transitions.parquet`` and the ribbon figure.
-
-    Returns ``(report, windows, transitions)``.
+    Returns ``(report, windows, transitions)``; the ribbon figure is
+    :func:`quadgait.viz.plot.ramp_ribbons` of the last two (``quadgait ramp`` draws it).
     """
-    from quadgait import sweep as sw
+    from quadgait.workflows import sweep as sw
 
     check_ramp(spec)
     report = sw.run_sweep(spec, out, overwrite=overwrite, progress=progress, on_start=on_start,
@@ -356,17 +354,12 @@ def run_ramp(spec, out: str | Path, *, overwrite: bool = False, progress=None, o
     table = transition_table(windows, spec.ramp.persist)
     out = Path(out)
     sw.write_atomic(out / TRANSITIONS, lambda p: table.to_parquet(p, index=False))
-    if plot:
-        from quadgait.plot import ramp_ribbons
-
-        (out / "_plots").mkdir(exist_ok=True)
-        ramp_ribbons(windows, table, path=out / "_plots" / "ramp.png")
     return report, windows, table
 
 
 def check_ramp(spec) -> None:
     """Refuse a bad ramp sweep before anything runs: the profiles of all sets must be valid and lie in the schedule."""
-    from quadgait import sweep as sw
+    from quadgait.workflows import sweep as sw
 
     if spec.ramp is None:
         raise RampError("not a ramp sweep")

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from . import gait as _gait
+from quadgait.analysis import gait as _gait
 
 # One fixed colour per gait name, shared by every plot (left/right leads in paired hues).
 GAIT_COLORS = {
@@ -73,9 +73,9 @@ def gait_diagram(contacts, dt, analysis_row=None, path=None, t0=0.0, swing=None,
     title (gait, speed, duty factors) and bar colour; path: save there (by suffix).
     swing [T, 4] bool (the CPG's swing phases, optional): the CPG's stance phases are
     drawn as grey bars under each leg's footfalls, with the scuffs (contacts inside a CPG
-    swing) and stutters (lifts inside a CPG stance) of :func:`quadgait.gait.contact_marks`
+    swing) and stutters (lifts inside a CPG stance) of :func:`quadgait.analysis.gait.contact_marks`
     marked in red; the title then names both gaits. ``thresholds``
-    (:class:`quadgait.gait.Thresholds`): those the analysis used (default: the defaults).
+    (:class:`quadgait.analysis.gait.Thresholds`): those the analysis used (default: the defaults).
     """
     c = _single(contacts)
     name = None if analysis_row is None else analysis_row.get("gait")
@@ -158,14 +158,14 @@ def phase_plot(contacts, dt, path=None) -> Figure:
 
 
 def ramp_ribbons(windows, transitions=None, path=None, max_sets: int = 8, label_columns=None) -> Figure:
-    """Gait ribbons of speed ramps (:mod:`quadgait.ramp`): per set, the gait of each analysis
+    """Gait ribbons of speed ramps (:mod:`quadgait.workflows.ramp`): per set, the gait of each analysis
     window as a coloured band over time, the speed command and the measured speed, and the
     transitions (dashed: going up, dotted: coming down) marked with their command speed.
 
     ``windows``: a ramp sweep's table (one row per window); ``transitions``: its
-    :func:`quadgait.ramp.transition_table`. At most ``max_sets`` sets are drawn, in set order.
+    :func:`quadgait.workflows.ramp.transition_table`. At most ``max_sets`` sets are drawn, in set order.
     """
-    from quadgait.ramp import WINDOW_COLUMNS
+    from quadgait.analysis.windows import WINDOW_COLUMNS
 
     ids = sorted(windows["set_id"].unique())[:max_sets]
     if label_columns is None:  # the set's own values: its axes

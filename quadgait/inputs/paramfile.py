@@ -24,7 +24,7 @@ import tomli_w
 
 from quadgait.body import BODY_PARAMETERS
 from quadgait.errors import ParameterError
-from quadgait.params import resolve_name
+from quadgait.model.params import resolve_name
 from quadgait.resources import find
 
 __all__ = ["read_params", "write_params", "read_toml"]

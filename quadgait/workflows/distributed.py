@@ -2,7 +2,7 @@
 
 Point a sweep at a cluster with ``quadgait sweep ... --ray ADDRESS``, or from Python::
 
-    from quadgait.distributed import ray_map_chunks
+    from quadgait.workflows.distributed import ray_map_chunks
     run_sweep(spec, out, map_chunks=ray_map_chunks("auto"))
 
 ``ADDRESS`` is what :func:`ray.init` takes: ``auto`` (the cluster this machine belongs
@@ -11,7 +11,7 @@ to, after ``ray start``), ``HOST:6379`` (a head node's GCS port), ``ray://HOST:1
 sweep and stopped at its end. If this process is already connected to Ray, that
 connection is used (and left open).
 
-Every pending chunk becomes one Ray task that runs :func:`quadgait.sweep.run_chunk`;
+Every pending chunk becomes one Ray task that runs :func:`quadgait.workflows.sweep.run_chunk`;
 tables come back to this process as they finish, in any order, and are written here
 (atomically, one file per chunk), so the output is the same directory a local run
 makes, bit for bit, and it resumes the same way. At most ``max_in_flight`` tasks are
@@ -61,7 +61,7 @@ from typing import Any
 from quadgait import devices as devices_mod
 from quadgait._version import __version__
 from quadgait.errors import QuadgaitError
-from quadgait.sweep import ChunkMap, SweepError, SweepSpec
+from quadgait.workflows.sweep import ChunkMap, SweepError, SweepSpec
 
 __all__ = ["ray_map_chunks", "cluster_cpus"]
 
@@ -95,7 +95,7 @@ def _worker_body(model: str | None):
 def _run_on_worker(spec: SweepSpec, sets, expect: tuple[str, str | None]):
     """One chunk, in a Ray worker: ``(attrs, table)`` (attrs separately: pickling may drop them)."""
     from quadgait.cache import enable_compilation_cache
-    from quadgait.sweep import run_chunk
+    from quadgait.workflows.sweep import run_chunk
 
     enable_compilation_cache()
     version, model_sha = expect
@@ -153,7 +153,7 @@ def ray_map_chunks(
     num_cpus_per_task: float | None = None,
     max_in_flight: int | None = None,
 ) -> ChunkMap:
-    """A ``map_chunks`` for :func:`quadgait.sweep.run_sweep` that runs each chunk as a Ray task.
+    """A ``map_chunks`` for :func:`quadgait.workflows.sweep.run_sweep` that runs each chunk as a Ray task.
 
     ``address``: ``"local"`` starts (and at the end stops) a Ray instance on this machine;
     anything else (``"auto"``, ``"HOST:PORT"``, ``"ray://HOST:PORT"``) connects to a

@@ -38,9 +38,9 @@ from quadgait import _choices, devices
 from quadgait._version import __version__
 from quadgait.body import BODY_PARAMETERS, Body, default_body, variants
 from quadgait.body import load as load_body
-from quadgait.resources import asset
+from quadgait.engines.simulate import SimConfig, simulate
 from quadgait.errors import ParameterError, QuadgaitError
-from quadgait.params import (
+from quadgait.model.params import (
     PARAMETER_INFO,
     TABLE1,
     Params,
@@ -48,7 +48,7 @@ from quadgait.params import (
     resolve_name,
     with_overrides,
 )
-from quadgait.sim import SimConfig, simulate
+from quadgait.resources import asset
 
 __all__ = [
     "Axis",
@@ -88,7 +88,7 @@ class Axis:
     """
 
     column: str  # model field name or body parameter name
-    kind: str  # "model", "body", "command" (the speed command of the speed schedule) or "ramp" (quadgait.ramp)
+    kind: str  # "model", "body", "command" (the speed command of the speed schedule) or "ramp" (quadgait.workflows.ramp)
     values: tuple[float, ...] | None  # None: a range without a count (sampling only)
     low: float
     high: float
@@ -114,7 +114,7 @@ class Axis:
 SPEED_AXIS_NAMES = ("speed", "speed_command")
 
 
-RAMP_AXIS_NAMES = ("ramp_time", "hold", "speed_low", "speed_high")  # quadgait.ramp.RAMP_AXES
+RAMP_AXIS_NAMES = ("ramp_time", "hold", "speed_low", "speed_high")  # per-set ramp axes (quadgait.workflows.ramp)
 
 
 def _column(name: str) -> tuple[str, str]:
@@ -207,12 +207,12 @@ class SweepSpec:
     start: str = "random"
     load_signal: str = "foot_normal"
     dt: float | None = None
-    engine: str = "mjx"  # physics engine (quadgait.sim.ENGINES)
-    swing_rule: str = "flexor_over_extensor"  # quadgait.cpg.SWING_RULES
+    engine: str = "mjx"  # physics engine (quadgait.engines.simulate.ENGINES)
+    swing_rule: str = "flexor_over_extensor"  # quadgait.model.cpg.SWING_RULES
     chunk: int | None = None  # sets per batch; None: chosen from the number of sets
     model: str | None = None  # MJCF path; None: the bundled body
     schedule: str | None = None  # speed schedule TOML for a speed axis; None: the bundled one
-    ramp: Any = None  # quadgait.ramp.RampSettings: every set is a ramp, its table one row per window
+    ramp: Any = None  # quadgait.workflows.ramp.RampSettings: every set is a ramp, its table one row per window
 
     def config(self) -> SimConfig:
         return SimConfig(
@@ -230,7 +230,7 @@ class SweepSpec:
         return load_body(self.model) if self.model else default_body()
 
     def speed_schedule(self):
-        from quadgait.schedule import default_schedule, load_schedule
+        from quadgait.inputs.schedule import default_schedule, load_schedule
 
         return load_schedule(self.schedule) if self.schedule else default_schedule()
 
@@ -300,7 +300,7 @@ def validate_spec(spec: SweepSpec) -> SweepSpec:
     if spec.ramp is not None and "command" in kinds:
         raise SweepError("a ramp sets the speed command itself; give its range with --speed, not a speed axis")
     if spec.uses_schedule():
-        from quadgait.schedule import SPEED_PARAMETERS
+        from quadgait.inputs.schedule import SPEED_PARAMETERS
 
         fixed_speed = sorted(fixed & set(SPEED_PARAMETERS)) + sorted(set(columns) & set(SPEED_PARAMETERS))
         if fixed_speed:
@@ -417,7 +417,7 @@ def _model_columns(spec: SweepSpec, sets) -> dict[str, np.ndarray]:
 
 def check_design(spec: SweepSpec, sets, body: Body) -> None:
     """Validate every set's parameters and body values before anything runs or is written."""
-    from quadgait.sim import check_pd_stability
+    from quadgait.engines.simulate import check_pd_stability
 
     model_cols = _model_columns(spec, sets)
     base = with_overrides(TABLE1, dict(spec.overrides))
@@ -442,16 +442,14 @@ def run_chunk(spec: SweepSpec, sets, body: Body | None = None):
     A pure function of the spec and the sets: the same block gives the same table,
     whichever process runs it. Rows keep ``set_id``; padding is dropped.
     """
-    from quadgait.summary import to_frame
+    from quadgait.analysis.summary import to_frame
 
     spec = spec.resolved()
     body = body or spec.body()
     if len(sets) > spec.chunk:
         raise SweepError(f"a chunk holds at most {spec.chunk} sets, got {len(sets)}")
-    if spec.ramp is not None:  # one row per analysis window (quadgait.ramp)
-        from quadgait.ramp import run_ramp_chunk
-
-        return run_ramp_chunk(spec, sets, body)
+    if spec.ramp is not None:  # one row per analysis window: RampSettings.run_chunk (quadgait.workflows.ramp)
+        return spec.ramp.run_chunk(spec, sets, body)
     params, seeds, target = _chunk_inputs(spec, sets, body)
     rollout = simulate(params, seeds=seeds, body=target, config=spec.config())
     table = to_frame(rollout, body).iloc[: len(sets)].copy()
@@ -502,7 +500,7 @@ def finished_chunks(out: Path) -> set[int]:
 
 
 def manifest(spec: SweepSpec, body: Body, total: int) -> dict[str, Any]:
-    from quadgait.summary import provenance
+    from quadgait.analysis.summary import provenance
 
     spec = spec.resolved()
     return {
@@ -623,7 +621,7 @@ def run_sweep(
     ``on_start(total, done)`` once before the first chunk. ``run`` replaces
     :func:`run_chunk` for one chunk; ``map_chunks`` replaces the whole loop (it gets the
     pending ``(index, sets)`` blocks and yields ``(index, table)`` in any order, e.g.
-    from a cluster: :mod:`quadgait.distributed`). Either way, this process writes every
+    from a cluster: :mod:`quadgait.workflows.distributed`). Either way, this process writes every
     chunk file, atomically, as its table arrives.
     """
     spec = validate_spec(spec)
@@ -700,7 +698,7 @@ def spec_from_file(path: str | Path) -> tuple[dict[str, Any], list[Axis], dict[s
         [set]
         T_r = 0.045
     """
-    from quadgait.paramfile import read_toml
+    from quadgait.inputs.paramfile import read_toml
 
     p = Path(path)
     data = read_toml(p, "sweep file", SweepError)

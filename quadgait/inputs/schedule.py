@@ -20,8 +20,8 @@ from typing import Any
 import numpy as np
 
 from quadgait.errors import ParameterError
+from quadgait.model.params import TABLE1, resolve_name
 from quadgait.resources import asset
-from quadgait.params import TABLE1, resolve_name
 
 __all__ = [
     "SPEED_PARAMETERS",
@@ -141,7 +141,7 @@ class SpeedSchedule:
 
 def load_schedule(path: str | Path = DEFAULT_SCHEDULE) -> SpeedSchedule:
     """Read a schedule TOML: ``[[knot]]`` tables with ``speed`` and the seven parameters (either spelling)."""
-    from quadgait.paramfile import read_toml
+    from quadgait.inputs.paramfile import read_toml
 
     p = Path(path)
     data = read_toml(p, "speed schedule")

@@ -8,7 +8,7 @@ their constant values. Both engines evaluate it at every control step (every phy
 docs/model.md, reading 8), before the controller's update: :func:`values_at`.
 
 A speed ramp is a profile of the seven speed parameters that follows a speed command
-through the speed schedule (:func:`quadgait.ramp.speed_profile`). ``simulate(...,
+through the speed schedule (:func:`quadgait.workflows.ramp.speed_profile`). ``simulate(...,
 profile=None)``, the default, takes the constant path, unchanged.
 """
 
@@ -37,7 +37,7 @@ class Profile(NamedTuple):
 
 def validate_profile(profile: Profile, batch: int, duration: float | None = None) -> Profile:
     """The profile as float NumPy arrays, checked: one line naming what is wrong otherwise."""
-    from quadgait.params import PARAMETER_INFO
+    from quadgait.model.params import PARAMETER_INFO
 
     times = np.asarray(profile.times, np.float64)
     if times.ndim == 1:

@@ -6,7 +6,7 @@ NumPy arrays they compute in NumPy (the MuJoCo C engine, float64, a batch [B, 4]
 time), called with JAX arrays or inside a trace they compute in ``jax.numpy`` (the fused
 MJX rollout, float32, one network under ``jax.vmap``). Arrays are [..., 4] (legs last);
 parameter fields broadcast against them (scalars, or [B, 4] for a NumPy batch:
-:func:`quadgait.controller.per_set`).
+:func:`quadgait.model.controller.per_set`).
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from quadgait import _choices
-from quadgait.params import Params
+from quadgait.model.params import Params
 
 __all__ = [
     "CPGState",

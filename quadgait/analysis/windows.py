@@ -1,8 +1,8 @@
 """Windowed gait analysis along a run, and the gait transitions read from it.
 
-A constant-parameter run has one gait; a ramp (:mod:`quadgait.ramp`) goes through several.
+A constant-parameter run has one gait; a ramp (:mod:`quadgait.workflows.ramp`) goes through several.
 :func:`analyze_windows` cuts each set's recording into sliding windows (``window`` s long,
-every ``hop`` s) and names the gait of each with :func:`quadgait.gait.analyze`, all windows of
+every ``hop`` s) and names the gait of each with :func:`quadgait.analysis.gait.analyze`, all windows of
 a set in one vectorised call. A window needs ``min_strides`` regular strides for a name, 2 by
 default here (3 for a whole run). A stride counts only when every leg's touchdown window around
 it lies inside the recording, so two regular strides need about four strides of recording: 2 s
@@ -23,7 +23,8 @@ from typing import Any
 
 import numpy as np
 
-from quadgait import gait
+from quadgait._choices import LEGS
+from quadgait.analysis import gait
 
 __all__ = ["WINDOW_S", "HOP_S", "WINDOW_MIN_STRIDES", "PERSIST", "family", "window_starts", "analyze_windows",
            "transitions"]
@@ -32,6 +33,15 @@ WINDOW_S = 2.0  # s: two whole strides need about four at a walk (stride 0.5 s),
 HOP_S = 0.5  # s between window starts
 WINDOW_MIN_STRIDES = 2  # regular strides a window needs for a name (a whole run needs gait.MIN_STRIDES)
 PERSIST = 3  # windows in a row a gait must hold to count (with HOP_S: 1 s more than one window)
+
+# The columns of a window table (quadgait.workflows.ramp) that are not the set's own values (its id, seed
+# and axes): the schema of one row per analysis window.
+WINDOW_COLUMNS = {
+    "set_id", "replicate", "seed", "window", "t_start", "t_end", "time", "direction", "speed_command", "speed_mps",
+    "gait", "family", "cpg_gait",
+    "gait_quality", "phase_spread", "stride_period", "fell", "leg_reached",
+    *(f"{p}_{leg}" for p in ("phase", "duty") for leg in LEGS),
+}
 
 
 def family(name: str) -> str:
@@ -65,7 +75,7 @@ def analyze_windows(contacts, dt: float, *, t0: float = 0.0, window: float = WIN
     """The gait of every sliding window of every set.
 
     contacts [B, T, 4] (or [T, 4]) sampled every ``dt`` s from time ``t0``; the optional series as in
-    :func:`quadgait.gait.analyze`. ``fell_time`` [B] (s, NaN: never): windows ending after it are
+    :func:`quadgait.analysis.gait.analyze`. ``fell_time`` [B] (s, NaN: never): windows ending after it are
     named ``fell``. ``leg_length``: scalar or [B]. Returns columns of equal length (one row per
     window, sets in order, windows in time): ``set``, ``window``, ``t_start``, ``t_end`` and every
     field of the analysis (``gait``, ``cpg_gait``, ``speed``, ``phase`` [.., 4], ``duty`` [.., 4], ...).

@@ -2,7 +2,7 @@
 
 Fukuoka, Habu & Fukui (2015) claim one body and one loading-feedback gain k2 (main text
 Eq. 1, docs/model.md reading 5): as the speed command rises along the seed's speed
-directions (a)-(e) (:mod:`quadgait.schedule`), the feedback turns the hard-wired trot into
+directions (a)-(e) (:mod:`quadgait.inputs.schedule`), the feedback turns the hard-wired trot into
 walks at low speed and into canters and transverse gallops at high speed, while with k2 = 0
 the network trots at every speed. :func:`evaluate` runs a candidate (body values, schedule,
 k2) at ``commands`` speed commands across its schedule's range, plus the Table 1 knot
@@ -12,7 +12,7 @@ candidate on the constraints of :data:`CONSTRAINTS`.
 
 Every constraint is a mean of per-run *misses* in [0, 1]: 0 when the run's footfall gait
 is in the wanted families, 1 when it fell, and otherwise 0.5 plus half the run's distance to
-the wanted region (the phase-region distance of :data:`quadgait.gait.TARGETS` plus the duty
+the wanted region (the phase-region distance of :data:`quadgait.analysis.gait.TARGETS` plus the duty
 outside its range plus the phase spread, capped at 1), so that a search has a slope between
 "wrong" and "nearly right". A constraint is *met* when at each of its commands at least
 ``agree`` of the starts hit. The score is the sum of the constraint values (0: the whole
@@ -28,10 +28,10 @@ from typing import Any
 
 import numpy as np
 
+from quadgait.analysis.gait import FAMILIES, LEGS, duty_distance, target_distance
 from quadgait.errors import QuadgaitError
-from quadgait.gait import FAMILIES, LEGS, duty_distance, target_distance
-from quadgait.params import TABLE1
-from quadgait.schedule import SPEED_PARAMETERS, TABLE1_SPEED, SpeedSchedule
+from quadgait.inputs.schedule import SPEED_PARAMETERS, TABLE1_SPEED, SpeedSchedule
+from quadgait.model.params import TABLE1
 
 __all__ = ["Headline", "HeadlineError", "CONSTRAINTS", "gait_family", "commands", "design", "evaluate",
            "constraints", "breakdown", "check", "start_seeds"]
@@ -91,7 +91,7 @@ class Headline:
 
 
 def gait_family(name: str) -> str:
-    """A footfall gait's family (:data:`quadgait.gait.FAMILIES`): ``walk_diagonal`` -> ``walk``,
+    """A footfall gait's family (:data:`quadgait.analysis.gait.FAMILIES`): ``walk_diagonal`` -> ``walk``,
     ``canter_left`` -> ``canter``; a gait of no family is its own (``trot``, ``fell``)."""
     for fam, members in FAMILIES.items():
         if fam != "gallop" and name in members:
@@ -159,14 +159,13 @@ def design(schedules: Sequence[SpeedSchedule], models: Sequence[Mapping[str, flo
 def evaluate(sets, *, duration: float = 8.0, window: float = 4.0, engine: str = "mujoco", chunk: int = 256,
              model: str | None = None, on_chunk=None, **settings: Any):
     """Simulate the runs of :func:`design` (in chunks of at most ``chunk``) and return their
-    gait-analysis rows (:func:`quadgait.summary.to_frame`) with the design's columns kept.
-    ``settings``: other :class:`quadgait.sweep.SweepSpec` fields (``start``, ``load_signal``, ``swing_rule``)."""
+    gait-analysis rows (:func:`quadgait.analysis.summary.to_frame`) with the design's columns kept.
+    ``settings``: other :class:`quadgait.workflows.sweep.SweepSpec` fields (``start``, ``load_signal``, ``swing_rule``)."""
     import pandas as pd
 
     from quadgait.body import BODY_PARAMETERS
-    from quadgait.sweep import Axis, SweepSpec, run_chunk
-
-    from quadgait.params import PARAMETER_INFO
+    from quadgait.model.params import PARAMETER_INFO
+    from quadgait.workflows.sweep import Axis, SweepSpec, run_chunk
 
     body_cols = [c for c in sets.columns if c in BODY_PARAMETERS]
     axes = tuple([Axis(p, "model", None, 0.0, 1.0) for p in sets.columns if p in PARAMETER_INFO]

@@ -16,7 +16,7 @@ Output directory::
     best.toml             the best parameters so far, a file ``run``/``sweep --params`` read
 
 Objectives are plain functions ``(table, target) -> scores`` of the gait-analysis
-table of :func:`quadgait.summary.to_frame` (one row per run), registered in
+table of :func:`quadgait.analysis.summary.to_frame` (one row per run), registered in
 :data:`OBJECTIVES`; a new one is a few lines. They read the gait from the columns
 ``gait`` and ``phase_spread``; :func:`score` with ``gait_source="cpg"`` hands them the
 neural gait there instead (``cpg_gait``, ``cpg_phase_spread``), so every objective can
@@ -38,11 +38,17 @@ from typing import Any
 import numpy as np
 
 from quadgait._version import __version__
+from quadgait.analysis.gait import GAIT_SOURCES, source_columns
 from quadgait.body import BODY_PARAMETERS, Body, current_value
 from quadgait.errors import QuadgaitError
-from quadgait.gait import GAIT_SOURCES, source_columns
-from quadgait.params import PARAMETER_INFO, TABLE1, resolve_name, with_overrides
-from quadgait.sweep import Axis, SweepSpec, ensure_writable_dir, run_chunk, write_atomic
+from quadgait.model.params import PARAMETER_INFO, TABLE1, resolve_name, with_overrides
+from quadgait.workflows.sweep import (
+    Axis,
+    SweepSpec,
+    ensure_writable_dir,
+    run_chunk,
+    write_atomic,
+)
 
 __all__ = [
     "Vary",
@@ -109,7 +115,7 @@ def speed_objective(table, target) -> np.ndarray:
     True,
 )
 def gait_objective(table, target) -> np.ndarray:
-    from quadgait.gait import GAIT_NAMES
+    from quadgait.analysis.gait import GAIT_NAMES
 
     if target not in GAIT_NAMES:
         raise SearchError(f"--target for the gait objective must be a gait name ({', '.join(GAIT_NAMES)})")
@@ -132,11 +138,11 @@ def cot_objective(table, target) -> np.ndarray:
 @objective(
     "pattern",
     "aim at a gait or family (--target canter, gallop_transverse, walk, trot, canter_left, ...): the phases' "
-    "circular distance to its region (quadgait.gait.TARGETS) + duty outside its range + phase spread + 10 if fell",
+    "circular distance to its region (quadgait.analysis.gait.TARGETS) + duty outside its range + phase spread + 10 if fell",
     True,
 )
 def pattern_objective(table, target) -> np.ndarray:
-    from quadgait import gait
+    from quadgait.analysis import gait
 
     phases = np.column_stack([np.zeros(len(table))] + [table[f"phase_{leg}"].to_numpy(float) for leg in gait.LEGS[1:]])
     duty = np.column_stack([table[f"duty_{leg}"].to_numpy(float) for leg in gait.LEGS])
@@ -162,7 +168,7 @@ def max_speed_objective(table, target) -> np.ndarray:
 
 # Objectives that score a candidate as a whole from runs of their own (not one score per run).
 CANDIDATE_OBJECTIVES: dict[str, str] = {
-    "headline": "the paper's whole headline along --schedule with one k2 (quadgait.headline): walks slow, trot at "
+    "headline": "the paper's whole headline along --schedule with one k2 (quadgait.workflows.headline): walks slow, trot at "
                 "1.1 m/s, canters and gallops fast, and with k2 = 0 a trot everywhere; the sum of its constraints",
 }
 
@@ -197,13 +203,13 @@ def parse_objective(text: str, target: Any = None) -> list[tuple[str, Any]]:
                 except (TypeError, ValueError):
                     raise SearchError(f"target for {name} must be a speed in m/s, got {t!r}") from None
             if name == "pattern":
-                from quadgait.gait import FAMILIES, TARGETS
+                from quadgait.analysis.gait import FAMILIES, TARGETS
 
                 if t not in TARGETS and t not in FAMILIES:
                     known = ", ".join([*TARGETS, *FAMILIES])
                     raise SearchError(f"target for pattern must be a gait or family ({known}), got {t!r}")
             if name == "gait":
-                from quadgait.gait import GAIT_NAMES
+                from quadgait.analysis.gait import GAIT_NAMES
 
                 if t not in GAIT_NAMES:
                     raise SearchError(
@@ -216,7 +222,7 @@ def parse_objective(text: str, target: Any = None) -> list[tuple[str, Any]]:
 def gait_view(table, gait_source: str = "footfall"):
     """The table with the chosen gait in the columns objectives read (``gait``,
     ``phase_spread``, ``phase_<leg>``, ``duty_<leg>``): itself for ``"footfall"``, a copy
-    holding the CPG's columns there for ``"cpg"`` (:func:`quadgait.gait.source_columns`)."""
+    holding the CPG's columns there for ``"cpg"`` (:func:`quadgait.analysis.gait.source_columns`)."""
     try:
         columns = source_columns(gait_source)
     except ValueError as e:
@@ -232,7 +238,7 @@ def score(table, objective_text: str, target: Any = None, gait_source: str = "fo
     """The summed score of an objective (see :func:`parse_objective`) for each row of a result
     table, reading the gait of ``gait_source`` (``"footfall"`` or ``"cpg"``)."""
     if str(objective_text).strip() in CANDIDATE_OBJECTIVES:
-        raise SearchError(f"the {objective_text} objective scores candidates, not single runs (quadgait.headline)")
+        raise SearchError(f"the {objective_text} objective scores candidates, not single runs (quadgait.workflows.headline)")
     view = gait_view(table, gait_source)
     return sum(OBJECTIVES[name][0](view, t) for name, t in parse_objective(objective_text, target))
 
@@ -296,8 +302,8 @@ class SearchSpec:
     window: float = 4.0
     start: str = "random"
     load_signal: str = "foot_normal"
-    engine: str = "mjx"  # physics engine (quadgait.sim.ENGINES)
-    swing_rule: str = "flexor_over_extensor"  # quadgait.cpg.SWING_RULES
+    engine: str = "mjx"  # physics engine (quadgait.engines.simulate.ENGINES)
+    swing_rule: str = "flexor_over_extensor"  # quadgait.model.cpg.SWING_RULES
     gait_source: str = "footfall"  # which gait the objective reads (GAIT_SOURCES)
     model: str | None = None
     start_values: tuple[tuple[str, float], ...] = ()  # start point (column, value); default: the base values
@@ -364,7 +370,11 @@ class SearchSpec:
 
 def _check_headline(spec) -> None:
     """The headline objective's own refusals: footfall gaits only, no speed parameter varied or fixed."""
-    from quadgait.schedule import SPEED_PARAMETERS, default_schedule, load_schedule
+    from quadgait.inputs.schedule import (
+        SPEED_PARAMETERS,
+        default_schedule,
+        load_schedule,
+    )
 
     if spec.gait_source != "footfall":
         raise SearchError("the headline objective reads the footfall gait; drop --gait-source cpg")
@@ -567,10 +577,10 @@ def evaluate(spec: SearchSpec, unit: np.ndarray, generation: int, body: Body, st
 
 
 def _evaluate_headline(spec: SearchSpec, unit: np.ndarray, generation: int, starts: np.ndarray | None = None):
-    """The headline objective (:mod:`quadgait.headline`): each candidate's own runs along the
+    """The headline objective (:mod:`quadgait.workflows.headline`): each candidate's own runs along the
     schedule (with k2 = K and 0, from the generation's ``seeds`` starts), scored as a whole."""
-    from quadgait import headline as hl
-    from quadgait.schedule import default_schedule, load_schedule
+    from quadgait.inputs.schedule import default_schedule, load_schedule
+    from quadgait.workflows import headline as hl
 
     schedule = load_schedule(spec.schedule) if spec.schedule else default_schedule()
     if starts is None:
@@ -632,8 +642,8 @@ def run_search(
     """
     import pandas as pd
 
-    from quadgait.paramfile import write_params
-    from quadgait.sweep import check_design
+    from quadgait.inputs.paramfile import write_params
+    from quadgait.workflows.sweep import check_design
 
     spec = spec.validate()
     sweep_spec = spec.sweep_spec()
@@ -642,7 +652,7 @@ def run_search(
     # Check every bound as a parameter value before anything is written.
     probe = _candidates_table(spec, np.stack([np.zeros(len(spec.vary)), np.ones(len(spec.vary)), x0]), 0)
     check_design(dataclasses.replace(sweep_spec, chunk=len(probe)), probe, body)
-    from quadgait.summary import provenance
+    from quadgait.analysis.summary import provenance
 
     out = Path(out)
     state_path = out / "state.pkl"
