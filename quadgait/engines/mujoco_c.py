@@ -41,6 +41,15 @@ from mujoco import rollout as mj_rollout
 from quadgait import devices
 from quadgait._choices import LEGS
 from quadgait.body import Body, variant_model
+from quadgait.engines.common import (
+    CONTACT_FORCE_MIN,
+    DIVERGED_SPEED,
+    Recording,
+    lowest_corner,
+    solver_options,
+    trunk_box,
+    trunk_up_row,
+)
 from quadgait.errors import BodyError, ConfigError
 from quadgait.model import cpg
 from quadgait.model.controller import Sensors, make_controller, per_set
@@ -132,8 +141,6 @@ def _check_warmstart_recovery(m: mujoco.MjModel, config: Any) -> None:
 
 def _configure(m: mujoco.MjModel, config: Any) -> None:
     """SimConfig's solver settings and time step (:func:`quadgait.engines.common.solver_options`, as for MJX); auto-reset off."""
-    from quadgait.engines.common import solver_options
-
     for name, value in solver_options(config).items():
         setattr(m.opt, name, value)
     m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_AUTORESET
@@ -179,8 +186,6 @@ def run(body: Body, config: Any, params: Params, seeds: np.ndarray, body_values:
     controller work proceeds: the controller's time overlaps the physics. Sets never
     interact, so the numbers do not depend on the split.
     """
-    from quadgait.engines.simulate import Recording
-
     size = int(seeds.shape[0])
     models = _models(body, config, body_values, size)
     state = _start_states(models, np.asarray(home, np.float64))
@@ -209,15 +214,6 @@ def run(body: Body, config: Any, params: Params, seeds: np.ndarray, body_values:
 def _run_part(body: Body, config: Any, params: Params, c: cpg.CPGState, models: list[mujoco.MjModel],
               state: np.ndarray, profile: Profile | None = None) -> tuple[Any, np.ndarray, np.ndarray, np.ndarray]:
     """The closed loop of one part of the batch on the calling thread (see :func:`run`)."""
-    from quadgait.engines.common import (
-        CONTACT_FORCE_MIN,
-        DIVERGED_SPEED,
-        Recording,
-        lowest_corner,
-        trunk_box,
-        trunk_up_row,
-    )
-
     size = len(models)
     m0 = models[0]
     dt = float(m0.opt.timestep)

@@ -298,15 +298,17 @@ def breakdown(runs, headline: Headline = Headline()) -> str:
     """The per-command gaits of both arms and the per-constraint figures of one candidate, as text."""
     row = constraints(runs, headline).iloc[0]
     r = runs[runs["candidate"] == row["candidate"]]
-    lines = ["command  speed   k2 = K (each start)                               k2 = 0 (each start)"]
+    table = []
     for v, sp in zip(row["commands"], row["speed_K"]):
         cells = []
         for a in ("K", "control"):
             sel = r[(r["arm"] == a) & np.isclose(r["speed_command"], v)]
             gaits = ["fell" if f or d else g for g, f, d in zip(sel["gait"], sel["fell"], sel["diverged"])]
             cells.append(", ".join(gaits))
-        sp_text = f"{sp:5.2f}" if math.isfinite(sp) else "    -"
-        lines.append(f"{v:6.2f}   {sp_text}   {cells[0]:<50s}{cells[1]}")
+        table.append((v, f"{sp:5.2f}" if math.isfinite(sp) else "    -", *cells))
+    width = max(len("k2 = K (each start)"), *(len(t[2]) for t in table)) + 2
+    lines = [f"command  speed   {'k2 = K (each start)':<{width}s}k2 = 0 (each start)"]
+    lines += [f"{v:6.2f}   {sp_text}   {k:<{width}s}{c}" for v, sp_text, k, c in table]
     t1 = r[r["arm"] == "table1"]
     t1_text = ", ".join(f"{g} {s:.2f}" for g, s in zip(t1["gait"], t1["speed_mps"]))
     lines += [f"Table 1 (k2 = {TABLE1.load_feedback_gain:g}): {t1_text}", "",
