@@ -1,0 +1,92 @@
+"""The quadgait modules the explorer pages read, each behind one function (they may move into subpackages),
+and the explorer's error.
+
+Every quadgait import of :mod:`quadgait.explore_data`, :mod:`quadgait.explore_commands`,
+:mod:`quadgait.explore_sim` and :mod:`quadgait.explore_page` goes through these functions: imported when
+first used (``quadgait explore --help`` loads none of them), by the names ``from quadgait import ...``
+resolves in every layout of the package.
+"""
+
+from __future__ import annotations
+
+# quadgait.errors is the one quadgait module imported at load time: the error class needs its base.
+from quadgait.errors import QuadgaitError
+
+__all__ = ["ExploreError", "QuadgaitError"]
+
+
+class ExploreError(QuadgaitError):
+    """A run directory, an option or a set the explorer cannot use (one line; exit code 2 in the CLI)."""
+
+
+def _sweep():
+    from quadgait import sweep
+
+    return sweep
+
+
+def _atlas():
+    from quadgait import atlas
+
+    return atlas
+
+
+def _ramp():
+    from quadgait import ramp
+
+    return ramp
+
+
+def _heatmap():
+    from quadgait import heatmap
+
+    return heatmap
+
+
+def _plot():
+    from quadgait import plot
+
+    return plot
+
+
+def _gait():
+    from quadgait import gait
+
+    return gait
+
+
+def _sim():
+    from quadgait import sim
+
+    return sim
+
+
+def _params():
+    from quadgait import params
+
+    return params
+
+
+def _body():
+    from quadgait import body
+
+    return body
+
+
+def _render():
+    from quadgait import render
+
+    return render
+
+
+def _summary():
+    from quadgait import summary
+
+    return summary
+
+
+
+def _short(column: str) -> str:
+    """A parameter's paper symbol (``k2``), any other column as it is."""
+    info = _params().PARAMETER_INFO
+    return info[column].symbol if column in info else column
