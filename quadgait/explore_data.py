@@ -35,8 +35,18 @@ from typing import Any
 import numpy as np
 
 from quadgait.explore_commands import command_parts, ramp_command, row_args, run_notes
-from quadgait.explore_modules import (ExploreError, _atlas, _body, _gait, _heatmap, _params, _plot, _ramp, _short,
-                                      _sweep)
+from quadgait.explore_modules import (
+    ExploreError,
+    _atlas,
+    _body,
+    _gait,
+    _heatmap,
+    _params,
+    _plot,
+    _ramp,
+    _short,
+    _sweep,
+)
 
 __all__ = ["ExploreError", "Run", "open_run", "payload", "sweep_map", "card_frame", "KINDS"]
 
