@@ -13,7 +13,7 @@ Measures of a candidate (from its starts that show its most common gait family):
 - ``fore_lag``: RF - LF touchdown phase, and ``hind_lag``: RH - LH, each in [0, 1) over
   ``lag_cells`` cells (trot and walks 0.5 / 0.5; canters and gallops split a pair).
 
-Quality (maximised): minus the objective (lower is better, :func:`quadgait.workflows.search.score`;
+Quality (maximised): minus the objective (lower is better, :func:`quadgait.workflows.objectives.score`;
 ``regular`` by default, or any sum such as ``pattern:canter+regular``), the worst over
 the candidate's starts, minus the fraction of starts that do not show its gait family.
 A symmetric body takes its lead (left or right) from the CPG start, so agreement counts
@@ -33,8 +33,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import pickle
-import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -44,19 +42,20 @@ import numpy as np
 from quadgait.analysis.gait import GAIT_SOURCES, LEGS, source_columns
 from quadgait.body import Body
 from quadgait.errors import QuadgaitError
-from quadgait.workflows.search import (
-    CANDIDATE_OBJECTIVES,
+from quadgait.workflows.loop import (
     Vary,
-    _atomic_pickle,
-    _candidates_table,
-    _check_headline,
-    _evaluate_headline,
-    _start_point,
-    parse_objective,
-    prepare_output,
-    score,
+    candidates_table,
+    run_generations,
     spec_digest,
     spec_json,
+    start_run,
+)
+from quadgait.workflows.objectives import (
+    CANDIDATE_OBJECTIVES,
+    check_headline,
+    evaluate_headline,
+    parse_objective,
+    score,
 )
 from quadgait.workflows.sweep import Axis, SweepSpec, run_chunk, write_atomic
 
@@ -128,7 +127,7 @@ class AtlasSpec:
             raise AtlasError(f"--gait-source must be one of {', '.join(GAIT_SOURCES)}, got {self.gait_source!r}")
         if self.objective in CANDIDATE_OBJECTIVES:
             try:
-                _check_headline(self)
+                check_headline(self)
             except QuadgaitError as e:
                 raise AtlasError(str(e)) from None
         elif self.schedule is not None:
@@ -220,13 +219,13 @@ def evaluate(spec: AtlasSpec, unit: np.ndarray, generation: int, body: Body):
     command with k2 = K (which fast gait, how fast), and its quality is minus its headline score.
     """
     if spec.objective in CANDIDATE_OBJECTIVES:
-        scores, runs = _evaluate_headline(spec, unit, generation)
+        scores, runs = evaluate_headline(spec, unit, generation)
         top = runs["speed_command"].to_numpy() == runs.groupby("candidate")["speed_command"].transform("max").to_numpy()
         summary = _summaries(spec, runs[(runs["arm"] == "K").to_numpy() & top].reset_index(drop=True))
         summary["score_worst"], summary["objective"] = scores, -scores
         runs.insert(0, "generation", generation)
         return summary, runs
-    sets = _candidates_table(spec, unit, generation)  # search's: the same starts for every candidate
+    sets = candidates_table(spec, unit, generation)  # the same starts for every candidate
     runs = run_chunk(spec.sweep_spec(), sets, body)
     runs["score"] = score(runs, spec.objective, spec.target, spec.gait_source)
     runs["candidate"] = sets["candidate"].to_numpy()
@@ -330,31 +329,11 @@ def run_atlas(
     """
     import pandas as pd
 
-    from quadgait.workflows.sweep import check_design
+    spec, body, x0, out = start_run(spec, out, "atlas", ("runs-*.parquet", "state.pkl", "elites.parquet", "coverage.png"),
+                                    overwrite, AtlasError, manifest=lambda: {"grid": spec.grid()})
 
-    spec = spec.validate()
-    sweep_spec = spec.sweep_spec()
-    body = sweep_spec.body()
-    x0 = _start_point(spec, body)  # the base values in the unit cube (AtlasSpec has search's fields)
-    probe = _candidates_table(spec, np.stack([np.zeros(len(spec.vary)), np.ones(len(spec.vary)), x0]), 0)
-    check_design(dataclasses.replace(sweep_spec, chunk=len(probe)), probe, body)
-    from quadgait.analysis.summary import provenance
-
-    out = Path(out)
-    state_path = out / "state.pkl"
-    prepare_output(out, "atlas", spec.digest(body),
-                   lambda: {"spec": spec.to_json(), "grid": spec.grid(),
-                            "provenance": provenance(body, sweep_spec.config())},
-                   ("runs-*.parquet", "state.pkl", "elites.parquet", "coverage.png"), overwrite, AtlasError)
-
-    if state_path.exists():
-        saved = pickle.loads(state_path.read_bytes())
-        scheduler, evaluations, generation = saved["scheduler"], saved["evaluations"], saved["generation"]
-    else:
-        scheduler, evaluations, generation = _new_scheduler(spec, x0), [], 0
-    start = time.perf_counter()
-    ran = 0
-    while generation < spec.generations:
+    def step(state: dict[str, Any], generation: int) -> tuple[dict[str, Any], dict[str, Any]]:
+        scheduler, evaluations = state["scheduler"], state["evaluations"]
         unit = np.clip(scheduler.ask(), 0.0, 1.0)
         summary, runs = evaluate(spec, unit, generation, body)
         ids = np.arange(len(evaluations), len(evaluations) + len(unit))
@@ -365,14 +344,15 @@ def run_atlas(
         scheduler.tell(summary["objective"], _measures(spec, summary), eval_id=ids)
         runs["eval_id"] = ids[runs["candidate"].to_numpy()]
         write_atomic(out / f"runs-{generation:05d}.parquet", lambda p: runs.to_parquet(p, index=False))
-        generation += 1
         elites = _elite_table(spec, scheduler, evaluations)
         write_atomic(out / "elites.parquet", lambda p: elites.to_parquet(p, index=False))
-        _atomic_pickle(state_path, {"scheduler": scheduler, "evaluations": evaluations, "generation": generation})
-        ran += 1
-        if on_generation:
-            on_generation({"generation": generation - 1, "cells": len(elites),
-                           "gaits": int(elites["gait"].nunique()) if len(elites) else 0})
+        row = {"generation": generation, "cells": len(elites),
+               "gaits": int(elites["gait"].nunique()) if len(elites) else 0}
+        return {**state, "scheduler": scheduler, "evaluations": evaluations}, row
+
+    fresh = lambda: {"scheduler": _new_scheduler(spec, x0), "evaluations": []}  # noqa: E731
+    state, ran, wall = run_generations(out / "state.pkl", spec.generations, fresh, step, on_generation)
+    evaluations, generation = state["evaluations"], state["generation"]
     elites = read_elites(out) if (out / "elites.parquet").exists() else pd.DataFrame()
     if len(elites):
         coverage_plot(elites, spec, out / "coverage.png")
@@ -384,7 +364,7 @@ def run_atlas(
         per_candidate = Headline(starts=spec.seeds).runs_per_candidate()
     return AtlasReport(out=out, generations_run=ran, generations_done=generation, cells_filled=len(elites),
                        cells_total=int(np.prod(grid["cells"])), runs_evaluated=len(evaluations) * per_candidate,
-                       wall_s=time.perf_counter() - start,
+                       wall_s=wall,
                        gaits=elites["gait"].value_counts().to_dict() if len(elites) else {})
 
 

@@ -15,22 +15,14 @@ Output directory::
     state.pkl             the optimiser after the last finished generation (resume)
     best.toml             the best parameters so far, a file ``run``/``sweep --params`` read
 
-Objectives are plain functions ``(table, target) -> scores`` of the gait-analysis
-table of :func:`quadgait.analysis.summary.to_frame` (one row per run), registered in
-:data:`OBJECTIVES`; a new one is a few lines. They read the gait from the columns
-``gait`` and ``phase_spread``; :func:`score` with ``gait_source="cpg"`` hands them the
-neural gait there instead (``cpg_gait``, ``cpg_phase_spread``), so every objective can
-target either gait (:data:`GAIT_SOURCES`).
+The objectives are :mod:`quadgait.workflows.objectives`; the resumable generation loop, shared
+with the atlas, is :mod:`quadgait.workflows.loop`.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import hashlib
-import json
 import math
-import pickle
-import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -38,17 +30,31 @@ from typing import Any
 import numpy as np
 
 from quadgait._version import __version__
-from quadgait.analysis.gait import GAIT_SOURCES, source_columns
-from quadgait.body import BODY_PARAMETERS, Body, current_value
-from quadgait.errors import QuadgaitError
-from quadgait.model.params import PARAMETER_INFO, TABLE1, resolve_name, with_overrides
-from quadgait.workflows.sweep import (
-    Axis,
-    SweepSpec,
-    ensure_writable_dir,
-    run_chunk,
-    write_atomic,
+from quadgait.body import BODY_PARAMETERS, Body
+from quadgait.model.params import PARAMETER_INFO
+from quadgait.workflows.loop import (
+    SearchError,
+    Vary,
+    atomic_pickle,
+    candidates_table,
+    parse_vary,
+    run_generations,
+    spec_digest,
+    spec_json,
+    start_run,
+    values_of,
 )
+from quadgait.workflows.objectives import (
+    CANDIDATE_OBJECTIVES,
+    GAIT_SOURCES,
+    OBJECTIVES,
+    check_headline,
+    evaluate_headline,
+    objective,
+    parse_objective,
+    score,
+)
+from quadgait.workflows.sweep import Axis, SweepSpec, run_chunk, write_atomic
 
 __all__ = [
     "Vary",
@@ -66,218 +72,7 @@ __all__ = [
     "read_history",
 ]
 
-FELL_PENALTY = 10.0  # a fall costs more than any standing or walking candidate can score
-IRREGULAR_PENALTY = 1.0  # no named gait: worse than any regular gait at the wrong speed by < 1 m/s
-
-
-class SearchError(QuadgaitError):
-    """A search's settings or output directory are unusable."""
-
-
-# --- objectives ------------------------------------------------------------------------
-
-ObjectiveFn = Callable[[Any, Any], np.ndarray]
-OBJECTIVES: dict[str, tuple[ObjectiveFn, str, bool]] = {}
-
-
-def objective(name: str, doc: str, needs_target: bool):
-    """Register an objective ``fn(table, target) -> scores`` (lower is better)."""
-
-    def register(fn: ObjectiveFn) -> ObjectiveFn:
-        OBJECTIVES[name] = (fn, doc, needs_target)
-        return fn
-
-    return register
-
-
-def _fell(table) -> np.ndarray:
-    return (table["fell"].to_numpy() | table["diverged"].to_numpy()).astype(float)
-
-
-def _irregular(table) -> np.ndarray:
-    return np.isin(table["gait"].to_numpy(), ["irregular", "standing"]).astype(float)
-
-
-def _nan_to(x, value: float) -> np.ndarray:
-    x = np.asarray(x, float)
-    return np.where(np.isfinite(x), x, value)
-
-
-@objective("speed", "reach --target m/s without falling: |speed - target| + 10 if fell", True)
-def speed_objective(table, target) -> np.ndarray:
-    speed = _nan_to(table["speed_mps"], 0.0)
-    return np.abs(speed - float(target)) + FELL_PENALTY * _fell(table)
-
-
-@objective(
-    "gait",
-    "hold the gait named by --target regularly: 1 if another gait, + phase spread, + 10 if fell",
-    True,
-)
-def gait_objective(table, target) -> np.ndarray:
-    from quadgait.analysis.gait import GAIT_NAMES
-
-    if target not in GAIT_NAMES:
-        raise SearchError(f"--target for the gait objective must be a gait name ({', '.join(GAIT_NAMES)})")
-    wrong = (table["gait"].to_numpy() != target).astype(float)
-    spread = _nan_to(table["phase_spread"], 1.0)
-    return wrong + spread + FELL_PENALTY * _fell(table)
-
-
-@objective(
-    "cot",
-    "lowest cost of transport at --target m/s: cot + 5 |speed - target| + 1 if irregular + 10 if fell",
-    True,
-)
-def cot_objective(table, target) -> np.ndarray:
-    speed = _nan_to(table["speed_mps"], 0.0)
-    cot = _nan_to(table["cot"], 10.0)
-    return cot + 5.0 * np.abs(speed - float(target)) + IRREGULAR_PENALTY * _irregular(table) + FELL_PENALTY * _fell(table)
-
-
-@objective(
-    "pattern",
-    "aim at a gait or family (--target canter, gallop_transverse, walk, trot, canter_left, ...): the phases' "
-    "circular distance to its region (quadgait.analysis.gait.TARGETS) + duty outside its range + phase spread + 10 if fell",
-    True,
-)
-def pattern_objective(table, target) -> np.ndarray:
-    from quadgait.analysis import gait
-
-    phases = np.column_stack([np.zeros(len(table))] + [table[f"phase_{leg}"].to_numpy(float) for leg in gait.LEGS[1:]])
-    duty = np.column_stack([table[f"duty_{leg}"].to_numpy(float) for leg in gait.LEGS])
-    spread = _nan_to(table["phase_spread"], 1.0)
-    return (gait.target_distance(phases, target) + gait.duty_distance(duty, target) + spread
-            + FELL_PENALTY * _fell(table))
-
-
-@objective("regular", "any named, regular gait: 1 if irregular or standing + phase spread + 10 if fell", False)
-def regular_objective(table, target) -> np.ndarray:
-    return _irregular(table) + _nan_to(table["phase_spread"], 1.0) + FELL_PENALTY * _fell(table)
-
-
-@objective(
-    "max_speed",
-    "fastest stable speed: -speed + 1 if irregular + 10 if fell",
-    False,
-)
-def max_speed_objective(table, target) -> np.ndarray:
-    speed = _nan_to(table["speed_mps"], 0.0)
-    return -speed + IRREGULAR_PENALTY * _irregular(table) + FELL_PENALTY * _fell(table)
-
-
-# Objectives that score a candidate as a whole from runs of their own (not one score per run).
-CANDIDATE_OBJECTIVES: dict[str, str] = {
-    "headline": "the paper's whole headline along --schedule with one k2 (quadgait.workflows.headline): walks slow, trot at "
-                "1.1 m/s, canters and gallops fast, and with k2 = 0 a trot everywhere; the sum of its constraints",
-}
-
-
-def parse_objective(text: str, target: Any = None) -> list[tuple[str, Any]]:
-    """Components of an objective: ``"speed"``, ``"speed+regular"``, ``"speed:1.5+gait:trot"``.
-
-    The score is the sum of the components'. A component's target is given after a colon,
-    else ``target`` (``--target``) is used. ``"headline"`` (:data:`CANDIDATE_OBJECTIVES`)
-    stands alone.
-    """
-    parts = [p.strip() for p in str(text).split("+")]
-    if str(text).strip() in CANDIDATE_OBJECTIVES:
-        return [(str(text).strip(), None)]
-    whole = sorted({p.partition(":")[0] for p in parts} & set(CANDIDATE_OBJECTIVES))
-    if whole:
-        raise SearchError(f"the {whole[0]} objective scores a candidate as a whole; it cannot be summed with others")
-    if not parts or any(not p for p in parts):
-        raise SearchError(f"malformed objective {text!r}; e.g. speed, speed+regular, speed:1.5+gait:trot")
-    out = []
-    for p in parts:
-        name, sep, own = p.partition(":")
-        if name not in OBJECTIVES:
-            raise SearchError(f"unknown objective {name!r}; known: {', '.join([*OBJECTIVES, *CANDIDATE_OBJECTIVES])}")
-        t: Any = own if sep else target
-        if OBJECTIVES[name][2]:
-            if t is None or t == "":
-                raise SearchError(f"the {name} objective needs --target (or {name}:TARGET)")
-            if name in ("speed", "cot"):
-                try:
-                    t = float(t)
-                except (TypeError, ValueError):
-                    raise SearchError(f"target for {name} must be a speed in m/s, got {t!r}") from None
-            if name == "pattern":
-                from quadgait.analysis.gait import FAMILIES, TARGETS
-
-                if t not in TARGETS and t not in FAMILIES:
-                    known = ", ".join([*TARGETS, *FAMILIES])
-                    raise SearchError(f"target for pattern must be a gait or family ({known}), got {t!r}")
-            if name == "gait":
-                from quadgait.analysis.gait import GAIT_NAMES
-
-                if t not in GAIT_NAMES:
-                    raise SearchError(
-                        f"--target for the gait objective must be a gait name ({', '.join(GAIT_NAMES)}), got {t!r}"
-                    )
-        out.append((name, t))
-    return out
-
-
-def gait_view(table, gait_source: str = "footfall"):
-    """The table with the chosen gait in the columns objectives read (``gait``,
-    ``phase_spread``, ``phase_<leg>``, ``duty_<leg>``): itself for ``"footfall"``, a copy
-    holding the CPG's columns there for ``"cpg"`` (:func:`quadgait.analysis.gait.source_columns`)."""
-    try:
-        columns = source_columns(gait_source)
-    except ValueError as e:
-        raise SearchError(str(e)) from None
-    if gait_source == "footfall":
-        return table
-    if columns["gait"] not in table.columns:
-        raise SearchError(f"the result table has no {columns['gait']!r} column for gait source {gait_source!r}")
-    return table.assign(**{k: table[v] for k, v in columns.items() if v in table.columns})
-
-
-def score(table, objective_text: str, target: Any = None, gait_source: str = "footfall") -> np.ndarray:
-    """The summed score of an objective (see :func:`parse_objective`) for each row of a result
-    table, reading the gait of ``gait_source`` (``"footfall"`` or ``"cpg"``)."""
-    if str(objective_text).strip() in CANDIDATE_OBJECTIVES:
-        raise SearchError(f"the {objective_text} objective scores candidates, not single runs (quadgait.workflows.headline)")
-    view = gait_view(table, gait_source)
-    return sum(OBJECTIVES[name][0](view, t) for name, t in parse_objective(objective_text, target))
-
-
 # --- spec ------------------------------------------------------------------------------
-
-
-@dataclasses.dataclass(frozen=True)
-class Vary:
-    """One searched parameter with its bounds (model field or body parameter)."""
-
-    column: str
-    kind: str  # "model" | "body"
-    low: float
-    high: float
-
-
-def parse_vary(text: str) -> Vary:
-    """``name=lo:hi`` with a model parameter (either spelling) or a body parameter."""
-    if "=" not in text:
-        raise SearchError(f"--vary {text!r}: expected name=lo:hi")
-    name, _, rng = text.partition("=")
-    name = name.strip()
-    if name in BODY_PARAMETERS:
-        column, kind = name, "body"
-    else:
-        column, kind = resolve_name(name), "model"
-    parts = rng.split(":")
-    if len(parts) != 2:
-        raise SearchError(f"--vary {text!r}: expected name=lo:hi")
-    try:
-        low, high = float(parts[0]), float(parts[1])
-    except ValueError:
-        raise SearchError(f"--vary {text!r}: bounds must be numbers") from None
-    if not (math.isfinite(low) and math.isfinite(high)):
-        raise SearchError(f"--vary {text!r}: bounds must be finite")
-    if not low < high:
-        raise SearchError(f"--vary {text!r}: lo must be below hi")
-    return Vary(column, kind, low, high)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -319,7 +114,7 @@ class SearchSpec:
         if self.gait_source not in GAIT_SOURCES:
             raise SearchError(f"--gait-source must be one of {', '.join(GAIT_SOURCES)}, got {self.gait_source!r}")
         if self.objective == "headline":
-            _check_headline(self)
+            check_headline(self)
         elif self.schedule is not None:
             raise SearchError("--schedule is read by the headline objective only")
         if self.method not in METHODS:
@@ -368,68 +163,6 @@ class SearchSpec:
         return spec_digest(self, body)
 
 
-def _check_headline(spec) -> None:
-    """The headline objective's own refusals: footfall gaits only, no speed parameter varied or fixed."""
-    from quadgait.inputs.schedule import (
-        SPEED_PARAMETERS,
-        default_schedule,
-        load_schedule,
-    )
-
-    if spec.gait_source != "footfall":
-        raise SearchError("the headline objective reads the footfall gait; drop --gait-source cpg")
-    named = [v.column for v in spec.vary] + [c for c, _ in spec.overrides]
-    clash = [c for c in named if c in SPEED_PARAMETERS]
-    if clash:
-        raise SearchError(f"{clash[0]} is set by the headline's speed schedule; do not also vary or set it")
-    load_schedule(spec.schedule) if spec.schedule else default_schedule()
-
-
-def spec_json(spec) -> dict[str, Any]:
-    """A search-like spec (vary, overrides, body_overrides, start_values) as plain JSON."""
-    d = dataclasses.asdict(spec)
-    d["vary"] = [dataclasses.asdict(v) for v in spec.vary]
-    d["overrides"] = dict(spec.overrides)
-    d["body_overrides"] = dict(spec.body_overrides)
-    d["start_values"] = dict(spec.start_values)
-    return d
-
-
-def spec_digest(spec, body: Body) -> str:
-    """sha256 of a search-like spec less ``generations`` (more of them resume), the model and the version."""
-    payload = {k: v for k, v in spec_json(spec).items() if k != "generations"}
-    payload = {"spec": payload, "model_sha256": body.xml_hash, "quadgait": __version__}
-    return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()
-
-
-def prepare_output(out: Path, kind: str, digest: str, manifest: Callable[[], dict[str, Any]], owned: tuple[str, ...],
-                   overwrite: bool, error: type[QuadgaitError]) -> None:
-    """Make ``out`` ready for a search-like run of ``kind`` (``"search"``, ``"atlas"``).
-
-    ``out/_<kind>.json`` holds the run's digest under ``<kind>_sha256``. A different run there is
-    refused unless ``overwrite``; then its files (the glob patterns ``owned``) are removed. A
-    new directory gets the manifest ``manifest()`` with the kind and digest added.
-    """
-    path = out / f"_{kind}.json"
-    key = f"{kind}_sha256"
-    if out.exists() and not out.is_dir():
-        raise error(f"output {str(out)!r} is a file, not a directory")
-    if path.exists():
-        old = json.loads(path.read_text())
-        if old.get(key) != digest and not overwrite:
-            raise error(f"{str(out)!r} holds a different {kind}; use --overwrite or another --out")
-        if old.get(key) != digest or overwrite:
-            for pattern in owned:
-                for p in out.glob(pattern):
-                    p.unlink()
-            path.unlink(missing_ok=True)
-    ensure_writable_dir(out, error)
-    if not path.exists():
-        doc = {"kind": f"quadgait-{kind}", key: digest, **manifest(),
-               "created": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
-        write_atomic(path, lambda p: p.write_text(json.dumps(doc, indent=2)))
-
-
 # --- the optimiser ---------------------------------------------------------------------
 
 
@@ -441,23 +174,6 @@ class _Randn:
 
     def __call__(self, *shape: int) -> np.ndarray:
         return self.rng.standard_normal(shape)
-
-
-def _start_point(spec: SearchSpec, body: Body) -> np.ndarray:
-    """The base values (Table 1 with overrides, the body's own) in unit coordinates, clipped."""
-    base = with_overrides(TABLE1, dict(spec.overrides))
-    fixed_body = dict(spec.body_overrides)
-    given = dict(spec.start_values)
-    x = []
-    for v in spec.vary:
-        if v.column in given:
-            value = float(given[v.column])
-        elif v.kind == "model":
-            value = float(getattr(base, v.column))
-        else:
-            value = fixed_body.get(v.column, current_value(body, v.column))
-        x.append((value - v.low) / (v.high - v.low))
-    return np.clip(np.asarray(x), 0.0, 1.0)
 
 
 class OpenAIES:
@@ -532,25 +248,6 @@ def _new_optimiser(spec: SearchSpec, x0: np.ndarray):
 HOLDOUT = 2**31 - 1
 
 
-def _candidates_table(spec: SearchSpec, unit: np.ndarray, generation: int, starts: np.ndarray | None = None):
-    import pandas as pd
-
-    if starts is None:
-        # CPG starts: the same `seeds` starts for every candidate of a generation, new ones
-        # each generation, all from the search's seed.
-        starts = np.random.SeedSequence([spec.seed, generation]).generate_state(spec.seeds)
-    starts = np.asarray(starts).astype(np.int64)
-    n = len(starts)
-    values = {v.column: v.low + unit[:, j] * (v.high - v.low) for j, v in enumerate(spec.vary)}
-    frame = pd.DataFrame(values)
-    frame = frame.loc[frame.index.repeat(n)].reset_index(drop=True)
-    frame["candidate"] = np.repeat(np.arange(len(unit)), n)
-    frame["replicate"] = np.tile(np.arange(n), len(unit))
-    frame["seed"] = np.tile(starts, len(unit))
-    frame.index.name = "set_id"
-    return frame
-
-
 def holdout_starts(spec: SearchSpec) -> np.ndarray:
     """The held-out CPG starts the best candidate is re-scored on (none used by any generation)."""
     return np.random.SeedSequence([spec.seed, HOLDOUT]).generate_state(spec.holdout).astype(np.int64)
@@ -563,8 +260,8 @@ def evaluate(spec: SearchSpec, unit: np.ndarray, generation: int, body: Body, st
     import pandas as pd
 
     if spec.objective in CANDIDATE_OBJECTIVES:
-        return _evaluate_headline(spec, unit, generation, starts)
-    sets = _candidates_table(spec, unit, generation, starts)
+        return evaluate_headline(spec, unit, generation, starts)
+    sets = candidates_table(spec, unit, generation, starts)
     sweep_spec = spec.sweep_spec()
     parts = [run_chunk(sweep_spec, sets.iloc[i:i + sweep_spec.chunk], body)
              for i in range(0, len(sets), sweep_spec.chunk)]
@@ -574,36 +271,6 @@ def evaluate(spec: SearchSpec, unit: np.ndarray, generation: int, body: Body, st
     grouped = table.groupby("candidate")["score"]
     scores = (grouped.max() if spec.aggregate == "worst" else grouped.mean()).to_numpy()
     return scores, table
-
-
-def _evaluate_headline(spec: SearchSpec, unit: np.ndarray, generation: int, starts: np.ndarray | None = None):
-    """The headline objective (:mod:`quadgait.workflows.headline`): each candidate's own runs along the
-    schedule (with k2 = K and 0, from the generation's ``seeds`` starts), scored as a whole."""
-    from quadgait.inputs.schedule import default_schedule, load_schedule
-    from quadgait.workflows import headline as hl
-
-    schedule = load_schedule(spec.schedule) if spec.schedule else default_schedule()
-    if starts is None:
-        starts = np.random.SeedSequence([spec.seed, generation]).generate_state(spec.seeds)
-    starts = np.asarray(starts).astype(np.int64)
-    headline = hl.Headline(starts=len(starts))
-    n = len(unit)
-    values = [_values(spec, u) for u in unit]
-    models = [{**dict(spec.overrides), **{k: v for k, v in vals.items() if k in PARAMETER_INFO}} for vals in values]
-    bodies = [{**dict(schedule.body), **dict(spec.body_overrides), **{k: v for k, v in vals.items()
-                                                                     if k in BODY_PARAMETERS}} for vals in values]
-    sets = hl.design([schedule] * n, models, bodies, headline, starts)
-    runs = hl.evaluate(sets, duration=spec.duration, window=spec.window, engine=spec.engine,
-                       chunk=min(len(sets), 256), model=spec.model, start=spec.start, load_signal=spec.load_signal,
-                       swing_rule=spec.swing_rule)
-    table = hl.constraints(runs, headline)
-    scores = table["score"].to_numpy()
-    runs["score"] = scores[runs["candidate"].to_numpy()]
-    return scores, runs
-
-
-def _atomic_pickle(path: Path, obj: Any) -> None:
-    write_atomic(path, lambda p: p.write_bytes(pickle.dumps(obj)))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -638,37 +305,19 @@ def run_search(
 
     After each generation the optimiser, the history and ``best.toml`` are written
     atomically, so a kill loses at most the generation in flight and rerunning the
-    same command continues from the last finished one (with the same random stream).
+    same command continues from the last finished one (with the same random stream;
+    :func:`quadgait.workflows.loop.run_generations`).
     """
     import pandas as pd
 
     from quadgait.inputs.paramfile import write_params
-    from quadgait.workflows.sweep import check_design
 
-    spec = spec.validate()
-    sweep_spec = spec.sweep_spec()
-    body = sweep_spec.body()
-    x0 = _start_point(spec, body)
-    # Check every bound as a parameter value before anything is written.
-    probe = _candidates_table(spec, np.stack([np.zeros(len(spec.vary)), np.ones(len(spec.vary)), x0]), 0)
-    check_design(dataclasses.replace(sweep_spec, chunk=len(probe)), probe, body)
-    from quadgait.analysis.summary import provenance
-
-    out = Path(out)
+    spec, body, x0, out = start_run(spec, out, "search", ("state.pkl", "history.parquet", "best.toml"), overwrite,
+                                    SearchError)
     state_path = out / "state.pkl"
-    prepare_output(out, "search", spec.digest(body),
-                   lambda: {"spec": spec.to_json(), "provenance": provenance(body, sweep_spec.config())},
-                   ("state.pkl", "history.parquet", "best.toml"), overwrite, SearchError)
 
-    if state_path.exists():
-        saved = pickle.loads(state_path.read_bytes())
-        es, history, best = saved["es"], saved["history"], saved["best"]
-    else:
-        es, history, best = _new_optimiser(spec, x0), [], {"score": math.inf, "unit": x0, "start_score": math.nan}
-    start = time.perf_counter()
-    ran = 0
-    while len(history) < spec.generations:
-        g = len(history)
+    def step(state: dict[str, Any], g: int) -> tuple[dict[str, Any], dict[str, Any]]:
+        es, history, best = state["es"], state["history"], state["best"]
         unit = np.clip(np.asarray(es.ask()), 0.0, 1.0)
         scores, _ = evaluate(spec, unit, g, body)
         es.tell(list(unit), list(scores))
@@ -679,13 +328,15 @@ def run_search(
             best = {**best, "score": float(scores[i]), "unit": unit[i].copy()}
         row = {"generation": g, "best": float(scores[i]), "mean": float(np.mean(scores)),
                "best_so_far": best["score"], "sigma": float(es.sigma),
-               **{f"best_{k}": v for k, v in _values(spec, unit[i]).items()}}
-        history.append(row)
+               **{f"best_{k}": v for k, v in values_of(spec, unit[i]).items()}}
+        history = [*history, row]
         write_atomic(out / "history.parquet", lambda p: pd.DataFrame(history).to_parquet(p, index=False))
-        _atomic_pickle(state_path, {"es": es, "history": history, "best": best})
-        ran += 1
-        if on_generation:
-            on_generation(row)
+        return {**state, "es": es, "history": history, "best": best}, row
+
+    fresh = lambda: {"es": _new_optimiser(spec, x0), "history": [],  # noqa: E731
+                     "best": {"score": math.inf, "unit": x0, "start_score": math.nan}}
+    state, ran, wall = run_generations(state_path, spec.generations, fresh, step, on_generation)
+    best, history = state["best"], state["history"]
     # The winner's curse: the best of many candidates scored on a few starts is flattered by
     # them. Re-score it on held-out starts, then write best.toml with both scores.
     if best.get("holdout_unit") is None or not np.array_equal(best["holdout_unit"], best["unit"]):
@@ -693,22 +344,18 @@ def run_search(
         if spec.holdout:
             held = float(evaluate(spec, best["unit"][None], HOLDOUT, body, starts=holdout_starts(spec))[0][0])
         best = {**best, "holdout_score": held, "holdout_unit": best["unit"].copy()}
-        _atomic_pickle(state_path, {"es": es, "history": history, "best": best})
-    _write_best(out, spec, _values(spec, best["unit"]), best, len(history) - 1, write_params)
+        atomic_pickle(state_path, {**state, "best": best})
+    _write_best(out, spec, values_of(spec, best["unit"]), best, len(history) - 1, write_params)
     return SearchReport(
         out=out,
         generations_run=ran,
         generations_done=len(history),
         best_score=best["score"],
-        best=_values(spec, best["unit"]),
+        best=values_of(spec, best["unit"]),
         start_score=best["start_score"],
-        wall_s=time.perf_counter() - start,
+        wall_s=wall,
         holdout_score=best["holdout_score"],
     )
-
-
-def _values(spec: SearchSpec, unit: np.ndarray) -> dict[str, float]:
-    return {v.column: float(v.low + float(u) * (v.high - v.low)) for v, u in zip(spec.vary, unit)}
 
 
 def _write_best(out: Path, spec: SearchSpec, values: dict[str, float], best: dict[str, Any], generation: int,
