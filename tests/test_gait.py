@@ -8,6 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from quadgait.analysis import gait as G
+from quadgait.workflows import targets as T
 
 DT = 0.002
 
@@ -609,10 +610,10 @@ def test_swing_shape_is_checked():
 @pytest.mark.parametrize("name", ALL_PATTERNS)
 def test_canonical_patterns_lie_in_their_target_only(name):
     ph = np.asarray(CANONICAL[name][0])
-    assert G.target_distance(ph, name) == 0.0
-    others = [t for t in G.TARGETS if t != name and G.target_distance(ph, t) == 0.0]
+    assert T.target_distance(ph, name) == 0.0
+    others = [t for t in T.TARGETS if t != name and T.target_distance(ph, t) == 0.0]
     assert others == []
-    assert G.duty_distance(np.full(4, CANONICAL[name][1]), name) == 0.0
+    assert T.duty_distance(np.full(4, CANONICAL[name][1]), name) == 0.0
 
 
 @settings(max_examples=300, deadline=None)
@@ -620,7 +621,7 @@ def test_canonical_patterns_lie_in_their_target_only(name):
 def test_a_pattern_inside_a_target_is_named_by_it(lags):
     """Regions lie inside the naming rules: inside every band (by 0.005) means named so."""
     ph = np.asarray([0.0, *lags])
-    inside = [t for t in G.TARGETS if G.target_distance(ph, t, margin=0.005) == 0.0]
+    inside = [t for t in T.TARGETS if T.target_distance(ph, t, margin=0.005) == 0.0]
     assert len(inside) <= 1
     if inside:
         assert G.classify(ph) == inside[0]
@@ -631,8 +632,8 @@ def test_targets_cover_dense_random_patterns():
     rng = np.random.default_rng(3)
     ph = np.column_stack([np.zeros(100_000), rng.random((100_000, 3))])
     names = G.classify(ph)
-    for t in G.TARGETS:
-        inside = G.target_distance(ph, t, margin=0.005) == 0.0
+    for t in T.TARGETS:
+        inside = T.target_distance(ph, t, margin=0.005) == 0.0
         assert inside.sum() > 300 and np.all(names[inside] == t), t
 
 
@@ -642,7 +643,7 @@ def test_target_distance_grows_with_phase_error(name):
     another foot): 0 while inside, then growing steadily."""
     base = np.asarray(CANONICAL[name][0])
     steps = np.linspace(0.0, 0.2, 41)
-    d = np.asarray([G.target_distance(base + np.array([0.0, 0.0, s, 0.0]), name) for s in steps])
+    d = np.asarray([T.target_distance(base + np.array([0.0, 0.0, s, 0.0]), name) for s in steps])
     assert d[0] == 0.0 and d[-1] > 0.02
     assert np.all(np.diff(d) >= -1e-12)
     grown = d > 0
@@ -651,11 +652,11 @@ def test_target_distance_grows_with_phase_error(name):
 
 def test_families_and_bad_targets():
     lead_l, lead_r = (np.asarray(CANONICAL[n][0]) for n in ("canter_left", "canter_right"))
-    assert G.target_distance(lead_l, "canter") == 0.0 == G.target_distance(lead_r, "canter")
-    assert G.target_names("gallop") == G.FAMILIES["gallop"] and len(G.FAMILIES["gallop"]) == 4
-    assert G.target_distance(np.full(4, np.nan), "trot") == G.NO_PHASE_DISTANCE
+    assert T.target_distance(lead_l, "canter") == 0.0 == T.target_distance(lead_r, "canter")
+    assert T.target_names("gallop") == G.FAMILIES["gallop"] and len(G.FAMILIES["gallop"]) == 4
+    assert T.target_distance(np.full(4, np.nan), "trot") == T.NO_PHASE_DISTANCE
     with pytest.raises(ValueError, match="unknown target gait 'galop'"):
-        G.target_distance(lead_l, "galop")
+        T.target_distance(lead_l, "galop")
 
 
 def test_a_lift_at_the_cpg_stance_onset_is_no_stutter():

@@ -16,7 +16,7 @@ from quadgait.model.params import TABLE1
 from quadgait.workflows import headline as hl
 from quadgait.workflows import search as se
 
-# Each gait's footfall phases (LH, RF, RH after LF) and duty: inside its region of quadgait.analysis.gait.TARGETS.
+# Each gait's footfall phases (LH, RF, RH after LF) and duty: inside its region of quadgait.workflows.targets.TARGETS.
 PHASES = {"walk_lateral": (0.75, 0.5, 0.25), "trot": (0.5, 0.5, 0.0), "canter_left": (0.7, 0.35, 0.35),
           "gallop_transverse_left": (0.6, 0.1, 0.7), "irregular": (np.nan, np.nan, np.nan)}
 DUTY = {"walk_lateral": 0.65, "trot": 0.45, "canter_left": 0.4, "gallop_transverse_left": 0.35, "irregular": np.nan}

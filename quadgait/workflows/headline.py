@@ -12,7 +12,7 @@ candidate on the constraints of :data:`CONSTRAINTS`.
 
 Every constraint is a mean of per-run *misses* in [0, 1]: 0 when the run's footfall gait
 is in the wanted families, 1 when it fell, and otherwise 0.5 plus half the run's distance to
-the wanted region (the phase-region distance of :data:`quadgait.analysis.gait.TARGETS` plus the duty
+the wanted region (the phase-region distance of :data:`quadgait.workflows.targets.TARGETS` plus the duty
 outside its range plus the phase spread, capped at 1), so that a search has a slope between
 "wrong" and "nearly right". A constraint is *met* when at each of its commands at least
 ``agree`` of the starts hit. The score is the sum of the constraint values (0: the whole
@@ -28,7 +28,8 @@ from typing import Any
 
 import numpy as np
 
-from quadgait.analysis.gait import FAMILIES, LEGS, duty_distance, target_distance
+from quadgait.analysis.gait import FAMILIES, LEGS
+from quadgait.workflows.targets import duty_distance, target_distance
 from quadgait.errors import QuadgaitError
 from quadgait.inputs.schedule import SPEED_PARAMETERS, TABLE1_SPEED, SpeedSchedule
 from quadgait.model.params import TABLE1

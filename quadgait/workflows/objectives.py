@@ -5,7 +5,7 @@ Objectives are plain functions ``(table, target) -> scores`` of the gait-analysi
 a new one is a few lines. They read the gait from the columns ``gait`` and ``phase_spread``;
 :func:`score` with ``gait_source="cpg"`` hands them the neural gait there instead
 (``cpg_gait``, ``cpg_phase_spread``), so every objective can target either gait
-(:data:`GAIT_SOURCES`). Their targets are the gait regions of :data:`quadgait.analysis.gait.TARGETS`.
+(:data:`GAIT_SOURCES`). Their targets are the gait regions of :data:`quadgait.workflows.targets.TARGETS`.
 The objectives of :data:`CANDIDATE_OBJECTIVES` (``headline``) score a candidate as a whole
 from runs of their own (:func:`evaluate_headline`).
 """
@@ -93,16 +93,17 @@ def cot_objective(table, target) -> np.ndarray:
 @objective(
     "pattern",
     "aim at a gait or family (--target canter, gallop_transverse, walk, trot, canter_left, ...): the phases' "
-    "circular distance to its region (quadgait.analysis.gait.TARGETS) + duty outside its range + phase spread + 10 if fell",
+    "circular distance to its region (quadgait.workflows.targets.TARGETS) + duty outside its range + phase spread + 10 if fell",
     True,
 )
 def pattern_objective(table, target) -> np.ndarray:
     from quadgait.analysis import gait
+    from quadgait.workflows import targets
 
     phases = np.column_stack([np.zeros(len(table))] + [table[f"phase_{leg}"].to_numpy(float) for leg in gait.LEGS[1:]])
     duty = np.column_stack([table[f"duty_{leg}"].to_numpy(float) for leg in gait.LEGS])
     spread = _nan_to(table["phase_spread"], 1.0)
-    return (gait.target_distance(phases, target) + gait.duty_distance(duty, target) + spread
+    return (targets.target_distance(phases, target) + targets.duty_distance(duty, target) + spread
             + FELL_PENALTY * _fell(table))
 
 
@@ -158,7 +159,8 @@ def parse_objective(text: str, target: Any = None) -> list[tuple[str, Any]]:
                 except (TypeError, ValueError):
                     raise SearchError(f"target for {name} must be a speed in m/s, got {t!r}") from None
             if name == "pattern":
-                from quadgait.analysis.gait import FAMILIES, TARGETS
+                from quadgait.analysis.gait import FAMILIES
+                from quadgait.workflows.targets import TARGETS
 
                 if t not in TARGETS and t not in FAMILIES:
                     known = ", ".join([*TARGETS, *FAMILIES])
