@@ -1,10 +1,9 @@
 """Splitting a batch over the host's CPU cores: one XLA CPU device per core, ``pmap`` over them.
 
-XLA runs a vmapped rollout on one CPU core (measured: 1.1-1.3 cores busy), while
-``mujoco.rollout`` uses every core. JAX can present the host as several CPU devices
-(``jax_num_cpu_devices``); :func:`map_batch` then cuts a batch into equal per-device
-parts and runs them side by side with ``jax.pmap``. On 2 cores this ran the fused rollout
-2.3x as fast as one device (B = 256: 49.2k against 21.1k env-steps/s).
+XLA runs a vmapped rollout on about one CPU core, while ``mujoco.rollout`` uses every core.
+JAX can present the host as several CPU devices (``jax_num_cpu_devices``); :func:`map_batch`
+then cuts a batch into equal per-device parts and runs them side by side with ``jax.pmap``
+(the speed-up is in docs/performance.md, "Design choices").
 
 :func:`configure` must run before JAX creates its CPU backend (before the first JAX
 operation of the process); ``import quadgait`` does it. After that it changes nothing
@@ -13,16 +12,9 @@ and the process keeps the devices it has (one, unless the user asked for more).
 
 Per-device part at most :data:`DEVICE_BATCH_MAX` = 32 sets; a bigger batch runs as the
 fewest calls that allows, its sets spread evenly over them (96 sets on 2 devices: 2 calls of
-2 x 24), queued asynchronously. Two reasons, both
-measured on this machine (2 cores, 2 MiB L2 each):
-
-- Speed: a part of 32 sets ran the fused rollout 1.3x as fast as one of 64 or 128
-  (B = 512 in 8 calls of 2 x 32: 75.5k env-steps/s; 4 x 2 x 64: 57.3k; 2 x 2 x 128: 58.0k;
-  16 x 2 x 16: 72.8k; side by side, best of 5, 1 s rollouts). A vmapped step's working set
-  grows with the part; at 32 it still fits the core's cache.
-- Safety: XLA 0.10 deadlocked (every thread waiting, no progress for minutes) with 2 CPU
-  devices at 256 and 512 sets per device in each of 6 tries; 128 ran 10 calls of 10.
-  (``jit`` over a batch-sharded input hung even at 128; ``pmap`` is used.)
+2 x 24), queued asynchronously: a part of 32 still fits a core's cache, which larger parts do
+not, and XLA 0.10 deadlocked with 2 CPU devices at 256 and 512 sets per device
+(docs/performance.md, "Design choices").
 
 On a GPU (one device) the whole batch goes in one call, as before.
 

@@ -21,16 +21,13 @@ GAIT_NAMES = (
 TILT_NAMES = ("level", "up", "down")
 
 # --- thresholds -----------------------------------------------------------------
-# Contact/gap runs shorter than this are chatter: MuJoCo touchdown bounces last a few
-# ms, while the shortest stances seen in this model are ~36 ms (docs/model.md, "How the body
-# was found"). Applied to the CPG's phases too, whose flicker (313 runs of 2-10 ms) it separates from their real phases
-# (41 runs of 12-60 ms, 127,291 longer); +/-50 % changes no name (docs/gait_analysis.md).
+# Contact/gap runs shorter than this are chatter: touchdown bounces last a few ms, the
+# shortest stances tens of ms; it also separates the CPG swing flag's flicker from its real
+# phases (the data: docs/gait_analysis.md).
 DEBOUNCE_S = 0.012
-# Contacts shorter than this (after debouncing) are toe scuffs in mid-swing, not
-# footfalls: scuffs last < 30 ms in this model, real stances >= 60 ms even at a 0.2 s
-# stride with duty 0.3. On a 77-set k2 x theta_d.st sweep, counting scuffs left 43 sets
-# irregular (extra footfalls); dropping contacts < 30 ms left 22. With the CPG's phases,
-# stutters are joined first; +/-50 % then changes at most 1 name (docs/gait_analysis.md).
+# Contacts shorter than this (after debouncing) are toe scuffs in mid-swing, not footfalls:
+# scuffs are shorter, real stances longer even at a 0.2 s stride with duty 0.3 (the data:
+# docs/gait_analysis.md).
 MIN_STANCE_S = 0.030
 # Two legs land "together" when their phases differ by less than this (docs/model.md, "Gait names";
 # its data: docs/gait_analysis.md).
@@ -49,13 +46,11 @@ MAX_ODD_FRACTION = 0.25
 # Footfalls locked to a stable CPG rhythm (the CPG's own pattern named: rule d of the module docstring) are
 # named from their mean phases up to this phase spread, and flagged jittering above
 # PHASE_SPREAD_MAX: the scatter is then in when each foot lands after its CPG stance
-# begins, around a neural pattern that holds. The largest spread of the 1,087 CPG-locked
-# sets of the demo and speed x k2 maps was 0.335 (docs/gait_analysis.md); no gap separates
-# them from the 19 sets without a CPG rhythm (0.05-0.56).
+# begins, around a neural pattern that holds (the data: docs/gait_analysis.md).
 LOCKED_SPREAD_MAX = 0.35
 # A set is flagged scuffing (stuttering) when its feet touch down inside a CPG swing (lift
-# inside a CPG stance) at least this often per swing (per stance): one in ten. Stutter rates
-# are 0 in 72 % of the maps' sets and spread flat from 0.02 to 0.6 over the rest.
+# inside a CPG stance) at least this often per swing (per stance): one in ten (the data:
+# docs/gait_analysis.md).
 QUALITY_RATE = 0.10
 # Pitch change over a diagonal support (rad) above which the trunk counts as tilting up
 # or down: 0.29 degree, ~2 mm of height between fore and hind hips 0.37 m apart. The

@@ -63,7 +63,7 @@ DIVERGED_SPEED = 1.0e3
 # Recorded per sample: contact (4 x 1 B), swing (4 x 1 B), load (4 x 4 B), trunk
 # position (3 x 4 B), orientation (4 x 4 B), hip angles (4 x 4 B).
 RECORD_BYTES_PER_SAMPLE = 4 + 4 + 4 * (4 + 3 + 4 + 4)
-STATE_BYTES_ESTIMATE = 20_000  # one env's mjx.Data plus CPG state, float32 (measured ~17 kB)
+STATE_BYTES_ESTIMATE = 20_000  # one env's mjx.Data plus CPG state, float32, rounded up (docs/performance.md)
 
 # The mjx.Data fields one step integrates from (all others are recomputed from these).
 _INTEGRATED = ("qpos", "qvel", "act", "qacc_warmstart", "time", "ctrl")

@@ -285,9 +285,8 @@ def make_env(
             & jnp.all(jnp.isfinite(load))
         )
         # A diverged set is frozen at its last finite state (faults stay local). Only what
-        # mjx.step integrates is held back; it recomputes every other field from that.
-        # (Selecting the whole mjx.Data instead cost 5 % of the rollout's speed: 54.1k
-        # against 56.9k env-steps/s, B = 256, side by side.)
+        # mjx.step integrates is held back; it recomputes every other field from that (cheaper
+        # than selecting the whole mjx.Data: docs/performance.md, "Design choices").
         keep = lambda new, old: jnp.where(finite, new, old)  # noqa: E731
         d_kept = d_next.replace(**{k: keep(getattr(d_next, k), getattr(d, k)) for k in _INTEGRATED})
         c_kept, feet, load, trunk_on_floor = jax.tree_util.tree_map(
@@ -421,8 +420,8 @@ def _batched_rollout(body: Body, config: SimConfig, variant_keys: tuple[int, ...
         # One loop over blocks of `every` steps, recording after each block into a
         # buffer that holds only the final `samples` blocks: the fused step is traced
         # once, and no state history is kept. Blocks before the window write slot 0,
-        # which the window's first block then overwrites: no branch in the loop (a
-        # lax.cond here cost 11 % of the rollout's speed, B = 256, side by side).
+        # which the window's first block then overwrites: no branch in the loop (a lax.cond
+        # here is slower: docs/performance.md, "Design choices").
         buffer = jax.tree_util.tree_map(
             lambda x: jnp.zeros((samples,) + x.shape, x.dtype), jax.eval_shape(env.record, state)
         )

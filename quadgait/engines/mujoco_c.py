@@ -250,10 +250,8 @@ def _run_part(body: Body, config: Any, params: Params, c: cpg.CPGState, models: 
     control_spec = mujoco.mjtState.mjSTATE_CTRL.value
 
     # This thread steps its part (nthread=0: on the calling thread, the GIL released); the parts
-    # run in parallel threads. Measured against one rollout pool of as many threads stepping
-    # the whole batch from one thread, with the controller in between: 0.86 against 0.72 of
-    # the open-loop replay's rate (B = 1024, 2 cores, side by side); 3, 4 or 8 parts on 2
-    # cores ran 0.76, 0.79 and 0.45 against 0.84 for 2.
+    # run in parallel threads, one per core (faster than one pool stepping the whole batch:
+    # docs/performance.md, "Design choices").
     pool = mj_rollout.Rollout(nthread=0)
     with contextlib.closing(pool):
         for n in range(1, total + 1):

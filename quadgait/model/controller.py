@@ -99,7 +99,7 @@ def per_set(params: Params, dtype: Any = np.float64) -> Params:
 
     Every parameter is equal for all legs (docs/model.md, reading 7), so the columns repeat it;
     a [B, 4] operand keeps NumPy's loops contiguous, where a broadcast [B, 1] one makes
-    them run B inner loops of 4 (3-4x slower per operation at B = 1024, measured).
+    them run B inner loops of 4 (slower: docs/performance.md, "Design choices").
     """
     return dataclasses.replace(
         params,
