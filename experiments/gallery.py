@@ -28,7 +28,7 @@ from quadgait.engines.simulate import SimConfig, simulate
 from quadgait.inputs.paramfile import read_params, write_params
 from quadgait.model import params as P
 from quadgait.resources import asset
-from quadgait.workflows.atlas import family
+from quadgait.analysis.naming import without_lead
 
 ROOT = Path(__file__).resolve().parent.parent
 BODY_NAMES = tuple(B.BODY_PARAMETERS)
@@ -54,7 +54,7 @@ def runs(model: dict[str, float], body_values: dict[str, float], seeds):
 
 
 def describe(label: str, a, seeds) -> dict:
-    fams = Counter(family(g) for g in a.gait)
+    fams = Counter(without_lead(g) for g in a.gait)
     print(f"{label}: footfall {dict(Counter(a.gait.tolist()))}; CPG {dict(Counter(a.cpg_gait.tolist()))}; "
           f"speed {np.round(a.speed, 3).tolist()}")
     return {"gaits": a.gait.tolist(), "cpg_gaits": a.cpg_gait.tolist(), "families": dict(fams),
@@ -94,7 +94,7 @@ def main() -> None:
         i = hits[0]
         meta = {"gait": name, "seed": int(seeds[i]), "engine": "mujoco", "duration": 12.0, "window": 8.0,
                 "speed_mps": float(a.speed[i]), "phases_LH_RF_RH": [float(x) for x in a.phase[i, 1:]],
-                "family_starts": f"{found['families'].get(family(name), 0)} of {args.starts}",
+                "family_starts": f"{found['families'].get(without_lead(name), 0)} of {args.starts}",
                 "gaits_over_starts": ", ".join(a.gait.tolist()),
                 "k2_0_gaits": ", ".join(a0.gait.tolist()),
                 "table1_on_this_body": ", ".join(f"{g} {s:.2f} m/s" for g, s in zip(t1.gait, t1.speed)),

@@ -88,5 +88,5 @@ def test_bad_atlas_input_is_one_line_and_writes_nothing(capsys, tmp_path, argv, 
 
 
 def test_family_drops_the_lead():
-    assert A.family("canter_left") == "canter" and A.family("gallop_transverse_right") == "gallop_transverse"
-    assert A.family("trot") == "trot" and A.family("walk_lateral") == "walk_lateral"
+    assert A.without_lead("canter_left") == "canter" and A.without_lead("gallop_transverse_right") == "gallop_transverse"
+    assert A.without_lead("trot") == "trot" and A.without_lead("walk_lateral") == "walk_lateral"

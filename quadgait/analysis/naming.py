@@ -189,3 +189,23 @@ FAMILIES: dict[str, tuple[str, ...]] = {
     "gallop_rotary": ("gallop_rotary_left", "gallop_rotary_right"),
     "gallop": ("gallop_transverse_left", "gallop_transverse_right", "gallop_rotary_left", "gallop_rotary_right"),
 }
+
+
+def family(name: str) -> str:
+    """A gait's family: ``walk`` for both walks, the name without its lead for canters and
+    gallops (``canter_left`` -> ``canter``), else the name itself (``trot``, ``fell``). What a
+    transition (:mod:`quadgait.analysis.windows`) and the headline (:mod:`quadgait.workflows.headline`)
+    compare."""
+    for fam in ("walk", "canter", "gallop_transverse", "gallop_rotary"):
+        if name in FAMILIES[fam]:
+            return fam
+    return name
+
+
+def without_lead(name: str) -> str:
+    """A gait's name without its lead (``canter_left`` -> ``canter``); the walks stay apart: what
+    the atlas's starts must agree on (:mod:`quadgait.workflows.atlas`)."""
+    for side in ("_left", "_right"):
+        if name.endswith(side):
+            return name[: -len(side)]
+    return name

@@ -25,6 +25,7 @@ import numpy as np
 
 from quadgait._choices import LEGS
 from quadgait.analysis import gait
+from quadgait.analysis.naming import family
 
 __all__ = ["WINDOW_S", "HOP_S", "WINDOW_MIN_STRIDES", "PERSIST", "family", "window_starts", "analyze_windows",
            "transitions"]
@@ -42,15 +43,6 @@ WINDOW_COLUMNS = {
     "gait_quality", "phase_spread", "stride_period", "fell", "leg_reached",
     *(f"{p}_{leg}" for p in ("phase", "duty") for leg in LEGS),
 }
-
-
-def family(name: str) -> str:
-    """The family a gait name belongs to for transitions: ``walk`` for both walks, the name
-    without its lead for canters and gallops, else the name itself."""
-    for fam in ("walk", "canter", "gallop_transverse", "gallop_rotary"):
-        if name in gait.FAMILIES[fam]:
-            return fam
-    return name
 
 
 def window_starts(n_samples: int, dt: float, window: float = WINDOW_S, hop: float = HOP_S) -> np.ndarray:

@@ -40,6 +40,7 @@ from typing import Any
 import numpy as np
 
 from quadgait.analysis.gait import GAIT_SOURCES, LEGS, source_columns
+from quadgait.analysis.naming import without_lead
 from quadgait.body import Body
 from quadgait.errors import QuadgaitError
 from quadgait.workflows.loop import (
@@ -59,7 +60,7 @@ from quadgait.workflows.objectives import (
 )
 from quadgait.workflows.sweep import Axis, SweepSpec, run_chunk, write_atomic
 
-__all__ = ["AtlasSpec", "AtlasError", "AtlasReport", "run_atlas", "read_elites", "family", "coverage_plot"]
+__all__ = ["AtlasSpec", "AtlasError", "AtlasReport", "run_atlas", "read_elites", "without_lead", "coverage_plot"]
 
 MEASURES = ("speed", "fore_lag", "hind_lag")
 # The quality floor of the archive: below any candidate's (objectives are at most ~15 with a fall).
@@ -68,14 +69,6 @@ THRESHOLD_MIN = -100.0
 
 class AtlasError(QuadgaitError):
     """An atlas's settings or output directory are unusable."""
-
-
-def family(gait_name: str) -> str:
-    """A gait's family: the name without its lead (``canter_left`` -> ``canter``)."""
-    for side in ("_left", "_right"):
-        if gait_name.endswith(side):
-            return gait_name[: -len(side)]
-    return gait_name
 
 
 @dataclasses.dataclass(frozen=True)
@@ -188,7 +181,7 @@ def _summaries(spec: AtlasSpec, runs) -> dict[str, np.ndarray]:
     out["first_run"] = np.zeros(n, np.int64)
     fell = (runs["fell"].to_numpy(bool) | runs["diverged"].to_numpy(bool))
     gaits = np.where(fell, "fell", runs[cols["gait"]].astype(str).to_numpy())
-    families = np.asarray([family(g) for g in gaits], dtype=object)
+    families = np.asarray([without_lead(g) for g in gaits], dtype=object)
     for c, rows in runs.groupby("candidate").indices.items():
         fam, counts = np.unique(families[rows], return_counts=True)
         order = sorted(range(len(fam)), key=lambda i: (-counts[i], fam[i] in ("irregular", "standing", "fell")))

@@ -28,13 +28,14 @@ from typing import Any
 
 import numpy as np
 
-from quadgait.analysis.gait import FAMILIES, LEGS
+from quadgait.analysis.gait import LEGS
+from quadgait.analysis.naming import family
 from quadgait.workflows.targets import duty_distance, target_distance
 from quadgait.errors import QuadgaitError
 from quadgait.inputs.schedule import SPEED_PARAMETERS, TABLE1_SPEED, SpeedSchedule
 from quadgait.model.params import TABLE1
 
-__all__ = ["Headline", "HeadlineError", "CONSTRAINTS", "gait_family", "commands", "design", "evaluate",
+__all__ = ["Headline", "HeadlineError", "CONSTRAINTS", "commands", "design", "evaluate",
            "constraints", "breakdown", "check", "start_seeds"]
 
 K2 = "load_feedback_gain"
@@ -89,15 +90,6 @@ class Headline:
         counting the 1.1 m/s knot as an added command)."""
         n = len(commands(schedule, self.commands)) if schedule is not None else self.commands + 1
         return n * 2 * self.starts + self.starts
-
-
-def gait_family(name: str) -> str:
-    """A footfall gait's family (:data:`quadgait.analysis.gait.FAMILIES`): ``walk_diagonal`` -> ``walk``,
-    ``canter_left`` -> ``canter``; a gait of no family is its own (``trot``, ``fell``)."""
-    for fam, members in FAMILIES.items():
-        if fam != "gallop" and name in members:
-            return fam
-    return name
 
 
 def commands(schedule: SpeedSchedule, n: int) -> np.ndarray:
@@ -190,7 +182,7 @@ def evaluate(sets, *, duration: float = 8.0, window: float = 4.0, engine: str = 
 def _misses(runs, wanted: tuple[str, ...]) -> np.ndarray:
     """Per run: 0 if its footfall family is wanted, 1 if it fell, else 0.5 + half its distance to the region."""
     fell = runs["fell"].to_numpy(bool) | runs["diverged"].to_numpy(bool)
-    fam = np.asarray([gait_family(g) for g in runs["gait"].astype(str)])
+    fam = np.asarray([family(g) for g in runs["gait"].astype(str)])
     phases = np.column_stack([np.zeros(len(runs))] + [runs[f"phase_{leg}"].to_numpy(float) for leg in LEGS[1:]])
     duty = np.column_stack([runs[f"duty_{leg}"].to_numpy(float) for leg in LEGS])
     spread = np.nan_to_num(runs["phase_spread"].to_numpy(float), nan=1.0)
@@ -230,7 +222,7 @@ def constraints(runs, headline: Headline = Headline()):
 
     out = []
     fell_all = runs["fell"].to_numpy(bool) | runs["diverged"].to_numpy(bool)
-    fam_all = np.where(fell_all, "fell", np.asarray([gait_family(g) for g in runs["gait"].astype(str)]))
+    fam_all = np.where(fell_all, "fell", np.asarray([family(g) for g in runs["gait"].astype(str)]))
     for c, idx in runs.groupby("candidate").indices.items():
         r = runs.iloc[idx]
         fam = fam_all[idx]
