@@ -61,7 +61,7 @@ def constant_map(work: Path, replicates: int) -> pd.DataFrame:
     t0 = time.perf_counter()
     sw.run_sweep(spec, work / "constant")
     print(f"constant-speed map: {sw.n_sets(spec)} sets, {time.perf_counter() - t0:.0f} s", flush=True)
-    return sw.load(work / "constant")
+    return sw.read_sweep(work / "constant")
 
 
 def walk_trot_boundary(table: pd.DataFrame) -> pd.DataFrame:

@@ -47,7 +47,7 @@ def run(args) -> pd.DataFrame:
     report = sw.run_sweep(spec, args.out)
     print(f"sweep: {report.sets_run} sets run, {report.chunks_skipped} chunks resumed, {report.wall_s:.0f} s, "
           f"{report.sets_per_s:.2f} sets/s")
-    return sw.load(args.out)
+    return sw.read_sweep(args.out)
 
 
 def _mode(s: pd.Series) -> str:

@@ -501,7 +501,7 @@ def _run_sweep_cli(spec, out: Path, *, overwrite: bool, plot: bool, quiet: bool,
     report = _chunked(lambda on_start, progress: sw.run_sweep(
         spec, out, overwrite=overwrite, on_start=on_start, progress=progress, map_chunks=map_chunks),
         out, quiet, "set", "sweep")
-    table = sw.load(out)
+    table = sw.read_sweep(out)
     counts = table["gait"].value_counts()
     if report.chunks_run:
         click.echo(
@@ -761,7 +761,7 @@ def plot_heatmap(out_dir, x, y, facet, selects, output, gait_source) -> None:
     from quadgait.viz import heatmap
     from quadgait.workflows import sweep as sw
 
-    table = sw.load(out_dir)
+    table = sw.read_sweep(out_dir)
     select = {}
     for text in selects:
         name, _, value = text.partition("=")
@@ -785,7 +785,7 @@ def plot_profile(out_dir, x, output, gait_source) -> None:
     from quadgait.viz import heatmap
     from quadgait.workflows import sweep as sw
 
-    table = sw.load(out_dir)
+    table = sw.read_sweep(out_dir)
     suffix = "" if gait_source == "footfall" else f"_{gait_source}"
     path = Path(output) if output else Path(out_dir) / sw.PLOTS / f"profile_{x}{suffix}.png"
     heatmap.profile(table, x, path=path, gait_source=gait_source)

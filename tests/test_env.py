@@ -92,7 +92,7 @@ def test_reset_and_step_are_pure_functions_of_a_pytree(env):
     assert isinstance(state, EnvState) and isinstance(state.data, mjx.Data)
     assert isinstance(state.cpg, cpg.CPGState) and all(x.shape == (4,) for x in state.cpg)
     assert state.data.qpos.shape == (body.mj_model.nq,) and state.data.qpos.dtype == jnp.float32
-    assert (state.step.dtype, state.fell_time.dtype, state.diverged_time.dtype) == (jnp.int32,) * 3
+    assert (state.step.dtype, state.fell_step.dtype, state.diverged_step.dtype) == (jnp.int32,) * 3
     assert state.feet.shape == state.load.shape == (4,) and state.work.shape == ()
     after = jax.eval_shape(env.step, state)
     assert jax.tree_util.tree_structure(after) == jax.tree_util.tree_structure(state)

@@ -173,7 +173,7 @@ def test_a_sweep_through_ray_gives_the_same_table(cluster, reference, tmp_path):
     print(f"\nray (2 workers): {report.sets_run} sets in {wall:.1f} s = {report.sets_run / wall:.2f} sets/s")
     assert report.chunks_run == 3 and report.sets_run == 6
     assert report.env_steps == reference.env_steps > 0  # the tables' attrs came back too
-    pd.testing.assert_frame_equal(sw.load(out), sw.load(reference.out))
+    pd.testing.assert_frame_equal(sw.read_sweep(out), sw.read_sweep(reference.out))
     assert not ray.is_initialized()  # the driver disconnected at the end
 
 
@@ -226,7 +226,7 @@ def test_a_worker_killed_mid_chunk_is_rerun_and_nothing_is_lost(cluster, referen
     assert report.chunks_run == 3
     assert yielded == {0: 1, 1: 1, 2: 1}  # the killed chunk came back once, from its rerun
     assert sorted(p.name for p in out.glob("chunk-*.parquet")) == [f"chunk-0000{k}.parquet" for k in range(3)]
-    pd.testing.assert_frame_equal(sw.load(out), sw.load(reference.out))
+    pd.testing.assert_frame_equal(sw.read_sweep(out), sw.read_sweep(reference.out))
 
 
 @needs_proc
@@ -320,4 +320,4 @@ def test_ctrl_c_stops_the_driver_and_the_output_resumes(cluster, reference, tmp_
     assert resumed.chunks_skipped == len(done) and resumed.chunks_run == 60 - len(done)
     whole = sw.run_sweep(spec, tmp_path / "whole")
     assert whole.chunks_run == 60
-    pd.testing.assert_frame_equal(sw.load(out), sw.load(tmp_path / "whole"))
+    pd.testing.assert_frame_equal(sw.read_sweep(out), sw.read_sweep(tmp_path / "whole"))

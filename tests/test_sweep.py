@@ -41,7 +41,7 @@ def test_sweep_writes_a_parquet_dataset_and_manifest(finished):
     table = pd.read_parquet(finished)  # loads whole, manifest and plots ignored
     assert len(table) == 6
     assert sorted(table["set_id"]) == list(range(6))
-    ref = sw.load(finished)
+    ref = sw.read_sweep(finished)
     np.testing.assert_allclose(ref["load_feedback_gain"], [0, 0, 0.04, 0.04, 0.08, 0.08])
     np.testing.assert_allclose(ref["descending_drive"], [1.6, 1.8] * 3, rtol=1e-6)
     for col in ("gait", "speed_mps", "froude", "duty_LF", "phase_RH", "phase_spread", "fell", "diverged",
@@ -57,11 +57,11 @@ def test_sweep_writes_a_parquet_dataset_and_manifest(finished):
 
 
 def test_rerun_is_a_no_op_and_identical(finished, capsys):
-    before = sw.load(finished)
+    before = sw.read_sweep(finished)
     code, out, err = _cli(capsys, ["sweep", *ARGS, "--out", str(finished), "--quiet", "--no-plot"])
     assert code in (0, None)
     assert "0 chunk(s) run, 3 resumed" in out
-    pd.testing.assert_frame_equal(sw.load(finished), before)
+    pd.testing.assert_frame_equal(sw.read_sweep(finished), before)
 
 
 def test_kill_in_the_middle_then_resume_gives_the_same_table(finished, tmp_path):
@@ -78,7 +78,7 @@ def test_kill_in_the_middle_then_resume_gives_the_same_table(finished, tmp_path)
     resumed = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
     assert resumed.returncode == 0, resumed.stderr
     assert f"resuming: {2 * len(done)} of 6 sets" in resumed.stderr
-    pd.testing.assert_frame_equal(sw.load(out), sw.load(finished))
+    pd.testing.assert_frame_equal(sw.read_sweep(out), sw.read_sweep(finished))
     assert not list(out.glob(".*.tmp"))
 
 
@@ -112,7 +112,7 @@ def test_ctrl_c_between_chunks_leaves_a_resumable_output(tmp_path):
     report = sw.run_sweep(_spec(), tmp_path, run=runner)
     assert report.chunks_skipped == 2 and report.chunks_run == 1
     assert calls == [[0, 1], [2, 3], [4]]  # no chunk lost, none run twice
-    assert list(sw.load(tmp_path)["set_id"]) == [0, 1, 2, 3, 4]
+    assert list(sw.read_sweep(tmp_path)["set_id"]) == [0, 1, 2, 3, 4]
 
 
 def test_a_different_sweep_on_the_same_output_is_refused(tmp_path):

@@ -99,8 +99,8 @@ class EnvState(NamedTuple):
     data: Any  # mjx.Data: the physics state
     cpg: cpg.CPGState  # the controller's state: u, v of the half-centers, Eqs. (1)-(7)
     step: jax.Array  # int32 steps taken: time = step x dt, exact (no float32 sum)
-    fell_time: jax.Array  # int32 step at which the body fell, -1 until it does
-    diverged_time: jax.Array  # int32 step at which the state went non-finite, -1 until it does
+    fell_step: jax.Array  # int32 step at which the body fell, -1 until it does
+    diverged_step: jax.Array  # int32 step at which the state went non-finite, -1 until it does
     work: jax.Array  # actuator work, J: sum over counted steps of (|tau dtheta| + |F dl|) dt
     feet: jax.Array  # [4] foot normal forces read after the last step (N)
     load: jax.Array  # [4] load signal N_i read after the last step: the next step's feed2 input (reading 5)
@@ -296,11 +296,11 @@ def make_env(
         if box is not None:  # the box's lowest corner at or below the floor plane (z = 0), after the step
             trunk_on_floor = trunk_on_floor | (lowest_corner(d_kept.qpos[2], up, *box) <= 0.0)
         fallen = (d_kept.qpos[2] < config.fall_height) | (up[2] < cos_tilt) | trunk_on_floor
-        fell_time = jnp.where(fallen & (state.fell_time < 0), n, state.fell_time)  # step index, -1: not yet
-        diverged_time = jnp.where(~finite & (state.diverged_time < 0), n, state.diverged_time)
+        fell_step = jnp.where(fallen & (state.fell_step < 0), n, state.fell_step)  # step index, -1: not yet
+        diverged_step = jnp.where(~finite & (state.diverged_step < 0), n, state.diverged_step)
         power = jnp.sum(jnp.abs(tau * dtheta)) + jnp.sum(jnp.abs(force * dlength))  # W, both directions
         work = state.work + jnp.where(count_work & finite, power * dt, 0.0)
-        return EnvState(d_kept, c_kept, n, fell_time, diverged_time, work, feet, load)
+        return EnvState(d_kept, c_kept, n, fell_step, diverged_step, work, feet, load)
 
     def controller_at(state: EnvState) -> Controller:
         """The controller of this step: the constant one, or the profile's parameters at the step's start."""
@@ -371,12 +371,12 @@ def cpg_state(state: EnvState) -> cpg.CPGState:
 
 def fell(state: EnvState) -> jax.Array:
     """Whether the trunk has dropped below ``fall_height``, tilted past ``fall_tilt`` or touched the floor."""
-    return state.fell_time >= 0
+    return state.fell_step >= 0
 
 
 def diverged(state: EnvState) -> jax.Array:
     """Whether the state went non-finite (or too fast); it is then frozen at its last finite state."""
-    return state.diverged_time >= 0
+    return state.diverged_step >= 0
 
 
 # --- the batched rollout ------------------------------------------------------------
@@ -439,7 +439,7 @@ def _batched_rollout(body: Body, config: SimConfig, variant_keys: tuple[int, ...
 
         (state, rec), _ = jax.lax.scan(block, (state, buffer), jnp.arange(blocks))
         mass = jnp.sum(env.model.body_mass)
-        return rec, state.fell_time, state.diverged_time, state.work, mass
+        return rec, state.fell_step, state.diverged_step, state.work, mass
 
     return jax.vmap(one)
 

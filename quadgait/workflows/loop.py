@@ -30,7 +30,7 @@ from quadgait.errors import QuadgaitError
 from quadgait.model.params import TABLE1, resolve_name, with_overrides
 from quadgait.workflows.sweep import ensure_writable_dir, write_atomic
 
-__all__ = ["SearchError", "Vary", "parse_vary", "spec_json", "spec_digest", "prepare_output", "start_point",
+__all__ = ["SearchError", "Vary", "parse_vary", "spec_json", "spec_digest", "claim_output", "start_point",
            "candidates_table", "values_of", "atomic_pickle", "start_run", "run_generations"]
 
 
@@ -89,7 +89,7 @@ def spec_digest(spec, body: Body) -> str:
     return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()
 
 
-def prepare_output(out: Path, kind: str, digest: str, manifest: Callable[[], dict[str, Any]], owned: tuple[str, ...],
+def claim_output(out: Path, kind: str, digest: str, manifest: Callable[[], dict[str, Any]], owned: tuple[str, ...],
                    overwrite: bool, error: type[QuadgaitError]) -> None:
     """Make ``out`` ready for a search-like run of ``kind`` (``"search"``, ``"atlas"``).
 
@@ -166,7 +166,7 @@ def atomic_pickle(path: Path, obj: Any) -> None:
 def start_run(spec, out: str | Path, kind: str, owned: tuple[str, ...], overwrite: bool,
               error: type[QuadgaitError], manifest: Callable[[], dict[str, Any]] | None = None):
     """Validate ``spec``, check every bound and the start point as parameter values, and make
-    ``out`` ready (:func:`prepare_output`) before anything runs. Returns ``(spec, body, x0, out)``:
+    ``out`` ready (:func:`claim_output`) before anything runs. Returns ``(spec, body, x0, out)``:
     the validated spec, its body and the start point in the unit cube."""
     from quadgait.analysis.summary import provenance
     from quadgait.workflows.sweep import check_design
@@ -178,7 +178,7 @@ def start_run(spec, out: str | Path, kind: str, owned: tuple[str, ...], overwrit
     probe = candidates_table(spec, np.stack([np.zeros(len(spec.vary)), np.ones(len(spec.vary)), x0]), 0)
     check_design(dataclasses.replace(sweep_spec, chunk=len(probe)), probe, body)
     out = Path(out)
-    prepare_output(out, kind, spec.digest(body),
+    claim_output(out, kind, spec.digest(body),
                    lambda: {"spec": spec.to_json(), **(manifest() if manifest else {}),
                             "provenance": provenance(body, sweep_spec.config())},
                    owned, overwrite, error)

@@ -350,7 +350,7 @@ def run_ramp(spec, out: str | Path, *, overwrite: bool = False, progress=None, o
     check_ramp(spec)
     report = sw.run_sweep(spec, out, overwrite=overwrite, progress=progress, on_start=on_start,
                           map_chunks=map_chunks)
-    windows = sw.load(out)
+    windows = sw.read_sweep(out)
     table = transition_table(windows, spec.ramp.persist)
     out = Path(out)
     sw.write_atomic(out / TRANSITIONS, lambda p: table.to_parquet(p, index=False))

@@ -58,7 +58,7 @@ __all__ = [
     "design",
     "run_chunk",
     "run_sweep",
-    "load",
+    "read_sweep",
     "read_manifest",
     "spec_from_file",
     "MANIFEST",
@@ -561,7 +561,7 @@ def clear_output(out: Path) -> None:
         shutil.rmtree(out / PLOTS)
 
 
-def load(out: str | Path):
+def read_sweep(out: str | Path):
     """The whole result table of a sweep directory, sorted by ``set_id``."""
     import pandas as pd
 
