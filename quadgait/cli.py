@@ -178,7 +178,8 @@ def headline(schedule_file, assignments, params_file, commands, starts, walk_com
              window, engine, model_file, as_json, out_file, quiet) -> None:
     """Check the paper's whole headline on a body, a schedule and one k2 (per-constraint breakdown).
 
-    Runs the schedule at --commands commands with k2 = K (--set k2=K, Table 1's 0.08 by default)
+    Runs the schedule at --commands commands with k2 = K (--set k2=K, else the [params] of the schedule
+    file, else Table 1's 0.08)
     and with k2 = 0, from --starts CPG starts each, and Table 1 itself; prints each command's
     footfall gaits and each constraint of quadgait.workflows.headline.CONSTRAINTS with its value and
     whether it is met. Exit code 0 either way.
@@ -215,7 +216,7 @@ def headline(schedule_file, assignments, params_file, commands, starts, walk_com
         doc["provenance"] = provenance(base, config)
         click.echo(json.dumps(doc))
         return
-    k2 = model_values.get("load_feedback_gain", None)
+    k2 = {**dict(schedule.params), **model_values}.get("load_feedback_gain", None)
     from quadgait.model.params import TABLE1
 
     click.echo(f"quadgait {__version__}: headline of {schedule.source} ({'its [body]' if schedule.body else 'the bundled body'}"
@@ -847,14 +848,14 @@ def render(video, assignments, params_file, duration, window, playback, seed, st
 
 def _schedule_params(speed: float, schedule_file: str | None,
                      overrides: dict[str, float]) -> tuple[dict[str, float], dict[str, float]]:
-    """The seven speed parameters at ``speed``, and the schedule's body ([body] of its file)."""
+    """The seven speed parameters at ``speed`` with the schedule's [params] (its k2), and its body ([body])."""
     from quadgait.inputs.schedule import default_schedule, load_schedule
 
     schedule = load_schedule(schedule_file) if schedule_file else default_schedule()
     clash = sorted(set(overrides) & set(schedule.values))
     if clash:
         raise QuadgaitError(f"{clash[0]} is set by --speed (the speed schedule); do not also --set it")
-    return {k: float(v) for k, v in schedule.params_at(speed).items()}, dict(schedule.body)
+    return {**dict(schedule.params), **{k: float(v) for k, v in schedule.params_at(speed).items()}}, dict(schedule.body)
 
 
 def _analysis_row(row: dict[str, Any]) -> dict[str, Any]:

@@ -123,3 +123,36 @@ def test_a_schedule_body_is_the_speed_axis_body(tmp_path):
     f.write_text(tomli_w.dumps(doc))
     with pytest.raises(ParameterError, match="'wing_span', not a body parameter"):
         load_schedule(f)
+
+
+def test_a_schedule_carries_its_k2_into_speed_sweeps_and_the_headline(tmp_path, monkeypatch):
+    """[params]: the one k2 (and other non-speed values) a schedule was found with, under the user's own."""
+    from quadgait.inputs.schedule import default_schedule, load_schedule
+    from quadgait.workflows import headline as hl
+    from quadgait.workflows import sweep as sw
+
+    text = open(default_schedule().source).read() + "\n[params]\nk2 = 0.123\n"
+    path = tmp_path / "with_k2.toml"
+    path.write_text(text)
+    schedule = load_schedule(path)
+    assert dict(schedule.params) == {"load_feedback_gain": 0.123}
+    assert load_schedule(path).to_toml()["params"] == {"load_feedback_gain": 0.123}
+    spec = sw.SweepSpec(axes=(sw.parse_axis("speed=0.3:1.1:3"),), schedule=str(path), engine="mujoco")
+    assert dict(sw.validate_spec(spec).overrides) == {"load_feedback_gain": 0.123}
+    mine = sw.SweepSpec(axes=(sw.parse_axis("speed=0.3:1.1:3"),), schedule=str(path), overrides=(("load_feedback_gain", 0.05),))
+    assert dict(sw.validate_spec(mine).overrides) == {"load_feedback_gain": 0.05}
+    seen = {}
+
+    def stop(sets, **kw):
+        seen["sets"] = sets
+        raise StopIteration
+
+    monkeypatch.setattr(hl, "evaluate", stop)
+    with pytest.raises(StopIteration):
+        hl.check(schedule, headline=hl.Headline(commands=3, starts=1, walk_commands=1, fast_commands=1))
+    k = seen["sets"][seen["sets"].arm == "K"]
+    assert set(k.load_feedback_gain) == {0.123}
+    bad = tmp_path / "bad.toml"
+    bad.write_text(text.replace("k2 = 0.123", "s = 2.0"))
+    with pytest.raises(ParameterError, match=r"\[params\] sets descending_drive, a speed parameter"):
+        load_schedule(bad)

@@ -58,6 +58,8 @@ class SpeedSchedule:
     source: str = "<memory>"
     # Body parameter values the schedule was found on ([body] table); empty: the bundled body.
     body: Mapping[str, float] = dataclasses.field(default_factory=dict)
+    # Model values other than the seven it was found with ([params] table: its one k2, say); empty: Table 1's.
+    params: Mapping[str, float] = dataclasses.field(default_factory=dict)
     # Per knot, the speed parameters allowed to leave their seed direction between the previous
     # knot and this one (``departs`` in the file, with a ``why``); None: no knot departs.
     departs: tuple[tuple[str, ...], ...] | None = None
@@ -90,6 +92,11 @@ class SpeedSchedule:
                 raise ParameterError(f"speed schedule {self.source}: [body] names {name!r}, not a body parameter")
             if not (np.isfinite(self.body[name]) and self.body[name] > 0):
                 raise ParameterError(f"speed schedule {self.source}: body parameter {name} must be > 0")
+        for name, value in self.params.items():
+            if name in SPEED_PARAMETERS:
+                raise ParameterError(f"speed schedule {self.source}: [params] sets {name}, a speed parameter of the knots")
+            if not np.isfinite(value):
+                raise ParameterError(f"speed schedule {self.source}: [params] {name} must be finite")
         for name, sign in DIRECTIONS.items():
             v = np.asarray(self.values[name], float)
             if v.shape != (k,) or not np.all(np.isfinite(v)):
@@ -136,6 +143,8 @@ class SpeedSchedule:
         out: dict[str, Any] = {"knot": knots}
         if self.body:
             out["body"] = {n: float(v) for n, v in sorted(self.body.items())}
+        if self.params:
+            out["params"] = {n: float(v) for n, v in sorted(self.params.items())}
         return out
 
 
@@ -153,6 +162,10 @@ def load_schedule(path: str | Path = DEFAULT_SCHEDULE) -> SpeedSchedule:
     body = data.get("body", {})
     if not isinstance(body, dict):
         raise ParameterError(f"speed schedule {str(p)!r}: [body] must be a table")
+    fixed = data.get("params", {})
+    if not isinstance(fixed, dict):
+        raise ParameterError(f"speed schedule {str(p)!r}: [params] must be a table")
+    fixed = {resolve_name(str(n)): _float(p, n, v) for n, v in fixed.items()}
     for knot in knots:
         knot = dict(knot)
         names = knot.pop("departs", [])
@@ -176,8 +189,16 @@ def load_schedule(path: str | Path = DEFAULT_SCHEDULE) -> SpeedSchedule:
         measured=tuple(measured) if len(measured) == len(speeds) else None,
         source=str(p),
         body={str(n): float(v) for n, v in body.items()},
+        params=fixed,
         departs=tuple(departs) if any(departs) else None,
     ).validate()
+
+
+def _float(path: Path, name: Any, value: Any) -> float:
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        raise ParameterError(f"speed schedule {str(path)!r}: [params] {name} must be a number, got {value!r}") from None
 
 
 @functools.lru_cache(maxsize=1)

@@ -323,10 +323,11 @@ def start_seeds(seed: int, starts: int) -> np.ndarray:
 def check(schedule: SpeedSchedule, model: Mapping[str, float] | None = None, body: Mapping[str, float] | None = None,
           headline: Headline = Headline(), *, seed: int = 0, duration: float = 12.0, window: float = 8.0,
           engine: str = "mujoco", model_file: str | None = None, on_chunk=None):
-    """One candidate's headline: its runs and its constraint row. ``body`` defaults to the
-    schedule's own ([body] of its file); ``model`` holds k2 and any other non-speed values."""
+    """One candidate's headline: its runs and its constraint row. ``body`` and ``model`` (k2 and any
+    other non-speed values) are laid over the schedule's own ([body] and [params] of its file)."""
     body_values = {**dict(schedule.body), **dict(body or {})}
-    sets = design([schedule], [dict(model or {})], [body_values], headline, start_seeds(seed, headline.starts))
+    model_values = {**dict(schedule.params), **dict(model or {})}
+    sets = design([schedule], [model_values], [body_values], headline, start_seeds(seed, headline.starts))
     runs = evaluate(sets, duration=duration, window=window, engine=engine, chunk=64, model=model_file,
                     on_chunk=on_chunk)
     return runs, constraints(runs, headline).iloc[0]

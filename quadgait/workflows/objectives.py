@@ -230,7 +230,8 @@ def evaluate_headline(spec, unit: np.ndarray, generation: int, starts: np.ndarra
     headline = hl.Headline(starts=len(starts))
     n = len(unit)
     values = [values_of(spec, u) for u in unit]
-    models = [{**dict(spec.overrides), **{k: v for k, v in vals.items() if k in PARAMETER_INFO}} for vals in values]
+    models = [{**dict(schedule.params), **dict(spec.overrides), **{k: v for k, v in vals.items() if k in PARAMETER_INFO}}
+              for vals in values]
     bodies = [{**dict(schedule.body), **dict(spec.body_overrides), **{k: v for k, v in vals.items()
                                                                      if k in BODY_PARAMETERS}} for vals in values]
     sets = hl.design([schedule] * n, models, bodies, headline, starts)

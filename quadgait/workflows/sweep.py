@@ -328,20 +328,21 @@ def validate_spec(spec: SweepSpec) -> SweepSpec:
 
 
 def with_schedule_body(spec: SweepSpec) -> SweepSpec:
-    """The spec with the speed schedule's body ([body] of its file) among the fixed body values.
+    """The spec with the speed schedule's body ([body] of its file) among the fixed body values,
+    and its other model values ([params]: the one k2 it was found with) among the fixed ones.
 
-    A schedule is found on one body; a speed axis runs it on that body. Values the sweep
+    A schedule is found on one body with one k2; a speed axis runs it so. Values the sweep
     sets itself (a fixed ``--set`` or an axis) win; the merged values are in the manifest.
     """
     if not spec.uses_schedule():
         return spec
-    schedule_body = dict(spec.speed_schedule().body)
-    if not schedule_body:
+    schedule = spec.speed_schedule()
+    if not schedule.body and not schedule.params:
         return spec
-    own = dict(spec.body_overrides)
     axes = {a.column for a in spec.axes}
-    merged = {**{k: v for k, v in schedule_body.items() if k not in axes}, **own}
-    return dataclasses.replace(spec, body_overrides=tuple(sorted(merged.items())))
+    body = {**{k: v for k, v in schedule.body.items() if k not in axes}, **dict(spec.body_overrides)}
+    model = {**{k: v for k, v in schedule.params.items() if k not in axes}, **dict(spec.overrides)}
+    return dataclasses.replace(spec, body_overrides=tuple(sorted(body.items())), overrides=tuple(sorted(model.items())))
 
 
 # --- design ----------------------------------------------------------------------------
