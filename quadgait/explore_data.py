@@ -98,7 +98,7 @@ def open_run(run_dir: str | Path) -> Run:
     manifest = _sweep().read_manifest(path)
     if manifest.get("kind") != "quadgait-sweep" or "spec" not in manifest:
         raise ExploreError(f"{str(path / '_manifest.json')!r} is not a quadgait sweep manifest")
-    table = _sweep().load(path)
+    table = _sweep().read_sweep(path)
     if manifest["spec"].get("ramp"):
         trans = path / _ramp().TRANSITIONS
         transitions = pd.read_parquet(trans) if trans.exists() else None
@@ -274,21 +274,46 @@ def sweep_map(table, x: str, y: str | None) -> dict[str, Any]:
             notes.append("blank: no data")
         which = "footfall gait" if s == "footfall" else "CPG (neural) gait"
         title = (f"{which}: {_short(y)} vs {_short(x)}" if Y is not None else f"{which} and speed along {_short(x)}")
-        levels = None
+        contours = None
         if Y is not None and has_speed and not numbers and not scatter:
             grid = np.full((len(Y), nx), np.nan)
             grid[iy, ix] = agg["speed"].to_numpy(np.float64)
             lv = hm._levels(grid)
-            levels = [float(v) for v in lv] if lv is not None else None
+            if lv is not None and nx > 1 and len(Y) > 1:
+                contours = contour_lines(Y.positions, X.positions, grid, lv)
         sources[s] = {
             "gaits": names, "gait": [code.get(g, -1) if isinstance(g, str) else -1 for g in agg["gait"]],
             "agreement": [_num(v) for v in agg["agreement"]],
             "differs": [bool(v) for v in agg["differs"]], "flagged": [bool(v) for v in agg["flagged"]],
-            "title": title, "notes": notes, "numbers": numbers, "scatter": scatter, "levels": levels,
+            "title": title, "notes": notes, "numbers": numbers, "scatter": scatter, "contours": contours,
         }
     return {"mode": "heatmap" if Y is not None else "profile", "x": _axis_json(X),
             "y": _axis_json(Y) if Y is not None else None, "cells": cells, "sources": sources,
             "row_cell": [int(v) for v in row_cell]}
+
+
+def contour_lines(ys: np.ndarray, xs: np.ndarray, z: np.ndarray, levels: Sequence[float]) -> dict[str, Any]:
+    """The mean-speed contours of a heatmap (as :func:`quadgait.heatmap.heatmap` draws them: matplotlib's
+    contours of the masked grid at its levels), as polylines (``None`` between pieces) and one label per
+    level at the middle of its longest piece. Computed here, drawn as plain lines by the page (a plotly
+    contour trace of a large grid is slow to draw)."""
+    from matplotlib.figure import Figure
+
+    ax = Figure().add_subplot()
+    cs = ax.contour(xs, ys, np.ma.masked_invalid(z), levels=np.asarray(levels, float))
+    line_x: list[float | None] = []
+    line_y: list[float | None] = []
+    labels = []
+    for level, path in zip(cs.levels, cs.get_paths()):
+        pieces = [p for p in path.to_polygons(closed_only=False) if len(p) > 1]
+        for piece in pieces:
+            line_x += [_num(v) for v in piece[:, 0]] + [None]
+            line_y += [_num(v) for v in piece[:, 1]] + [None]
+        if pieces:
+            longest = max(pieces, key=len)
+            mid = longest[len(longest) // 2]
+            labels.append({"x": _num(mid[0]), "y": _num(mid[1]), "text": f"{level:.2f}"})
+    return {"x": line_x, "y": line_y, "labels": labels}
 
 
 # --- the rows and cards -------------------------------------------------------------------

@@ -172,14 +172,12 @@
           x: ks.map((k) => X.positions[C.ix[k]]), y: ks.map((k) => Y.positions[C.iy[k]]),
           text: ks.map((k) => fmt(C.speed[k])),
           textfont: {size: nx > 8 || ny > 8 ? 10 : 12, color: ks.map((k) => textColor(D.colors[S.gaits[S.gait[k]]] || "#ffffff"))}});
-      } else if (S.levels && S.levels.length) {
-        const sg = grid(ny, nx, null);
-        C.id.forEach((_, k) => { sg[C.iy[k]][C.ix[k]] = finite(C.speed[k]) ? C.speed[k] : null; });
-        const L = S.levels;
-        traces.push({type: "contour", x: X.positions, y: Y.positions, z: sg, hoverinfo: "skip", showscale: false,
-          showlegend: false, connectgaps: false, colorscale: [[0, "black"], [1, "black"]], line: {width: 1, color: "black"},
-          contours: {coloring: "lines", showlabels: true, start: L[0], end: L[L.length - 1],
-            size: L.length > 1 ? L[1] - L[0] : 1, labelfont: {size: 10, color: "black"}, labelformat: ".2f"}});
+      } else if (S.contours) { // matplotlib's lines (computed in Python), labelled as clabel labels them
+        const Q = S.contours;
+        traces.push({type: "scatter", mode: "lines", x: Q.x, y: Q.y, hoverinfo: "skip", showlegend: false,
+          connectgaps: false, line: {color: "black", width: 1}});
+        traces.push({type: "scatter", mode: "text", hoverinfo: "skip", showlegend: false, x: Q.labels.map((l) => l.x),
+          y: Q.labels.map((l) => l.y), text: Q.labels.map((l) => l.text), textfont: {size: 10, color: "black"}});
       }
     }
     // The filter's veil: white over the cells with no matching row.
