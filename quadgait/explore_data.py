@@ -44,6 +44,7 @@ from quadgait.explore_modules import (
     _params,
     _plot,
     _ramp,
+    _read_sweep,
     _short,
     _sweep,
 )
@@ -98,7 +99,7 @@ def open_run(run_dir: str | Path) -> Run:
     manifest = _sweep().read_manifest(path)
     if manifest.get("kind") != "quadgait-sweep" or "spec" not in manifest:
         raise ExploreError(f"{str(path / '_manifest.json')!r} is not a quadgait sweep manifest")
-    table = _sweep().read_sweep(path)
+    table = _read_sweep(path)
     if manifest["spec"].get("ramp"):
         trans = path / _ramp().TRANSITIONS
         transitions = pd.read_parquet(trans) if trans.exists() else None

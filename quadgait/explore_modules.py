@@ -25,6 +25,12 @@ def _sweep():
     return sweep
 
 
+def _read_sweep(path):
+    """A sweep directory's table (``read_sweep``, formerly ``load``), sorted by set_id."""
+    sweep = _sweep()
+    return (sweep.read_sweep if hasattr(sweep, "read_sweep") else sweep.load)(path)
+
+
 def _atlas():
     from quadgait import atlas
 
