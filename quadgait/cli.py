@@ -357,17 +357,15 @@ def ramp(speed_text, ramp_time, hold, profile_text, param_ramps, axis_texts, ass
 
 
 def _float(text: str, what: str) -> float:
-    try:
-        return float(text)
-    except ValueError:
-        raise QuadgaitError(f"{what}: {text!r} is not a number") from None
+    from quadgait.parsing import number
+
+    return number(text, what)
 
 
 def _pair(text: str, what: str, form: str) -> tuple[float, float]:
-    parts = text.strip().split(":")
-    if len(parts) != 2:
-        raise QuadgaitError(f"{what} {text!r}: expected {form}")
-    return _float(parts[0], what), _float(parts[1], what)
+    from quadgait.parsing import span
+
+    return span(text, f"{what} {text!r}", form, ordered=False)
 
 
 def _run_ramp_cli(spec, out: Path, *, overwrite: bool, plot: bool, quiet: bool, as_json: bool) -> None:
@@ -703,15 +701,11 @@ def atlas(vary_texts, objective, target, gait_source, generations, emitters, bat
           out_dir, overwrite, quiet) -> None:
     """Gait atlas: a quality-diversity search (CMA-MAE, ribs) for the gaits at each speed."""
     from quadgait.cache import enable_compilation_cache
+    from quadgait.parsing import span
     from quadgait.workflows import atlas as at
 
-    parts = speed_range.split(":")
-    try:
-        low, high, cells = float(parts[0]), float(parts[1]), int(parts[2])
-        if len(parts) != 3:
-            raise ValueError
-    except (ValueError, IndexError):
-        raise QuadgaitError(f"--speed {speed_range!r}: expected LO:HI:N, e.g. 0:3:15") from None
+    low, high, cells = span(speed_range, f"--speed {speed_range!r}", "LO:HI:N, e.g. 0:3:15", counts=(3,), ordered=False,
+                            min_count=1)
     spec = at.AtlasSpec(
         generations=generations, emitters=emitters, batch=batch, speed_low=low, speed_high=high, speed_cells=cells,
         lag_cells=lag_cells, schedule=schedule_file,

@@ -91,7 +91,7 @@ def test_a_tiny_real_search_improves_and_hands_its_params_to_run(tmp_path):
         (["--vary", "nope=0:1"], "unknown parameter 'nope'"),
         (["--vary", "k2=0.2:0.1"], "lo must be below hi"),
         (["--vary", "k2=0.1:0.1"], "lo must be below hi"),
-        (["--vary", "k2=a:1"], "bounds must be numbers"),
+        (["--vary", "k2=a:1"], "'a' is not a number"),
         (["--vary", "k2"], "expected name=lo:hi"),
         ([], "at least one --vary"),
         (["--vary", "k2=0:0.1"], "needs --target"),

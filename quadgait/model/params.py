@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
-import math
 from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
@@ -312,13 +311,9 @@ def grid(axes: Mapping[str, Iterable[float]], base: Params = TABLE1) -> Params:
 
 def parse_value(name: str, text: str) -> float:
     """Parse one ``--set`` value; a clear error naming the parameter when it is not a number."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise ParameterError(f"parameter {name!r}: {text!r} is not a number") from None
-    if not math.isfinite(value):
-        raise ParameterError(f"parameter {name!r} must be finite, got {text!r}")
-    return value
+    from quadgait.parsing import number
+
+    return number(text, f"parameter {name!r}", ParameterError)
 
 
 def parse_assignment(text: str) -> tuple[str, float]:

@@ -30,10 +30,10 @@ import numpy as np
 
 from quadgait.analysis.gait import LEGS
 from quadgait.analysis.naming import family
-from quadgait.workflows.targets import duty_distance, target_distance
 from quadgait.errors import QuadgaitError
 from quadgait.inputs.schedule import SPEED_PARAMETERS, TABLE1_SPEED, SpeedSchedule
 from quadgait.model.params import TABLE1
+from quadgait.workflows.targets import duty_distance, target_distance
 
 __all__ = ["Headline", "HeadlineError", "CONSTRAINTS", "commands", "design", "evaluate",
            "constraints", "breakdown", "check", "start_seeds"]

@@ -15,7 +15,6 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
-import math
 import pickle
 import time
 from collections.abc import Callable
@@ -28,6 +27,7 @@ from quadgait._version import __version__
 from quadgait.body import BODY_PARAMETERS, Body, current_value
 from quadgait.errors import QuadgaitError
 from quadgait.model.params import TABLE1, resolve_name, with_overrides
+from quadgait.parsing import span
 from quadgait.workflows.sweep import ensure_writable_dir, write_atomic
 
 __all__ = ["SearchError", "Vary", "parse_vary", "spec_json", "spec_digest", "claim_output", "start_point",
@@ -58,17 +58,7 @@ def parse_vary(text: str) -> Vary:
         column, kind = name, "body"
     else:
         column, kind = resolve_name(name), "model"
-    parts = rng.split(":")
-    if len(parts) != 2:
-        raise SearchError(f"--vary {text!r}: expected name=lo:hi")
-    try:
-        low, high = float(parts[0]), float(parts[1])
-    except ValueError:
-        raise SearchError(f"--vary {text!r}: bounds must be numbers") from None
-    if not (math.isfinite(low) and math.isfinite(high)):
-        raise SearchError(f"--vary {text!r}: bounds must be finite")
-    if not low < high:
-        raise SearchError(f"--vary {text!r}: lo must be below hi")
+    low, high = span(rng, f"--vary {text!r}", "name=lo:hi", SearchError)
     return Vary(column, kind, low, high)
 
 

@@ -48,6 +48,7 @@ from quadgait.model.params import (
     resolve_name,
     with_overrides,
 )
+from quadgait.parsing import number, span
 from quadgait.resources import asset
 
 __all__ = [
@@ -132,16 +133,6 @@ def _column(name: str) -> tuple[str, str]:
         raise SweepError(f"unknown parameter {name!r} in axis; known: {known}") from None
 
 
-def _number(text: str, what: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise SweepError(f"{what}: {text!r} is not a number") from None
-    if not math.isfinite(v):
-        raise SweepError(f"{what}: {text!r} is not finite")
-    return v
-
-
 def parse_axis(text: str | tuple[str, Any]) -> Axis:
     """An axis from ``name=lo:hi:n`` (n values, ends included), ``name=a,b,c``, ``name=lo:hi`` (sampling only) or ``name=v``.
 
@@ -162,26 +153,16 @@ def parse_axis(text: str | tuple[str, Any]) -> Axis:
     if not spec:
         raise SweepError(f"axis {shown!r} has no values")
     if ":" in spec:
-        parts = spec.split(":")
-        if len(parts) not in (2, 3):
-            raise SweepError(f"axis {shown!r}: a range is lo:hi:n (or lo:hi for sampling)")
-        low, high = (_number(p, f"axis {shown!r}") for p in parts[:2])
-        if not low < high:
-            raise SweepError(f"axis {shown!r}: lo must be below hi")
-        if len(parts) == 2:
+        low, high, *count = span(spec, f"axis {shown!r}", "a range is lo:hi:n (or lo:hi for sampling)", SweepError,
+                                 counts=(2, 3))
+        if not count:
             return Axis(column, kind, None, low, high)
-        try:
-            n = int(parts[2])
-        except ValueError:
-            raise SweepError(f"axis {shown!r}: the count {parts[2]!r} is not an integer") from None
-        if n < 2:
-            raise SweepError(f"axis {shown!r}: a range needs a count of at least 2")
-        values = tuple(float(v) for v in np.linspace(low, high, n))
+        values = tuple(float(v) for v in np.linspace(low, high, count[0]))
         return Axis(column, kind, values, low, high)
     items = [p for p in (s.strip() for s in spec.split(",")) if p]
     if not items:
         raise SweepError(f"axis {shown!r} has no values")
-    values = tuple(_number(p, f"axis {shown!r}") for p in items)
+    values = tuple(number(p, f"axis {shown!r}", SweepError) for p in items)
     if len(set(values)) != len(values):
         raise SweepError(f"axis {shown!r} repeats a value")
     return Axis(column, kind, values, min(values), max(values), listed=True)

@@ -14,6 +14,7 @@ import numpy as np
 
 from quadgait.analysis.naming import FAMILIES, SYMMETRY_TOL, TOGETHER, circ_dist
 
+
 # --- targets: regions of the phase space that objectives aim at ------------------------
 class PhaseBand(NamedTuple):
     """The touchdown phase of leg ``leg`` minus that of leg ``ref`` (circular, fractions of
