@@ -129,14 +129,15 @@ import math
 import numpy as np
 
 from quadgait.analysis.naming import (  # the names and thresholds: public here too
+    _DIAG,
     BLOCK_SAMPLES,
     DEBOUNCE_S,
     FAMILIES,
     GAIT_NAMES,
     GAIT_SOURCES,
     GRAVITY,
-    LEGS,
     LEG_LENGTH,
+    LEGS,
     LOCKED_SPREAD_MAX,
     MAX_ODD_FRACTION,
     MIN_STANCE_S,
@@ -149,23 +150,29 @@ from quadgait.analysis.naming import (  # the names and thresholds: public here 
     TILT_THRESHOLD_RAD,
     TOGETHER,
     Thresholds,
+    _circ_stats,
     circ_dist,
     classify,
     source_columns,
-    _DIAG,
-    _circ_stats,
 )
 from quadgait.analysis.strides import (  # footfalls and strides: public here too
     ContactMarks,
     Strides,
+    _as_batch,
+    _cpg_runs,
+    _footfall_runs,
+    _legs_first,
+    _Runs,
+    _stride_table,
+    _touchdown_lists,
     contact_marks,
     debounce,
     drop_scuffs,
     stride_phases,
 )
-from quadgait.analysis.strides import (_as_batch, _cpg_runs, _footfall_runs, _legs_first,
-                                       _Runs, _stride_table, _touchdown_lists)
-from quadgait.engines.common import heading_distance  # trunk geometry, shared with Rollout.distance
+from quadgait.engines.common import (
+    heading_distance,  # trunk geometry, shared with Rollout.distance
+)
 
 __all__ = [
     "GaitAnalysis",

@@ -11,8 +11,15 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-from quadgait.analysis.naming import (DEBOUNCE_S, MIN_STANCE_S, THRESHOLDS, Thresholds, _circ_stats,
-                                      _wrap01)
+
+from quadgait.analysis.naming import (
+    DEBOUNCE_S,
+    MIN_STANCE_S,
+    THRESHOLDS,
+    Thresholds,
+    _circ_stats,
+    _wrap01,
+)
 
 
 # --- run-length signals -----------------------------------------------------------

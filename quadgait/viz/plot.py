@@ -13,7 +13,6 @@ from matplotlib.figure import Figure
 
 from quadgait.analysis import gait as _gait
 
-
 # One fixed colour per gait name, shared by every plot (left/right leads in paired hues).
 GAIT_COLORS = {
     "walk_lateral": "#1f77b4",
