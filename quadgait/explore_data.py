@@ -365,10 +365,17 @@ def _sweep_payload(run: Run) -> dict[str, Any]:
                       {"_cmd": [row_args(run, r) for r in table.to_dict("records")]})
     return {
         "map": m, "rows": rows, "command": {"head": head, "tail": tail},
-        "filters": _filters(table, _varied(table, params), ["gait", "cpg_gait"]),
-        "varied": [c for c in params if c in set(_varied(table, params))],
+        "filters": _filters(table, _axes_first(run, _varied(table, params)), ["gait", "cpg_gait"]),
+        "varied": _axes_first(run, _varied(table, params)),
         "card_fields": [c for c in _CARD_FIELDS if c in table.columns],
     }
+
+
+def _axes_first(run: Run, columns: Sequence[str]) -> list[str]:
+    """``columns`` with the sweep's own axes first, in their order (then what follows from them, such as the
+    seven speed parameters of a speed axis)."""
+    axes = [a["column"] for a in run.spec.get("axes", ())]
+    return sorted(columns, key=lambda c: (axes.index(c) if c in axes else len(axes), list(columns).index(c)))
 
 
 def _atlas_cards(run: Run):

@@ -182,8 +182,9 @@ class ExplorerServer(ThreadingHTTPServer):
         _, XS = _modules()
         with self.lock:
             if (what, pos) not in self.cache:
-                if what == "diagram":
-                    self.cache[(what, pos)] = json.dumps(XS.diagrams(self.run, [pos])[str(pos)]).encode()
+                if what == "diagram":  # (on MJX its whole chunk: the same cost, and all of them kept)
+                    for key, found in XS.diagrams(self.run, XS.chunk_mates(self.run, pos)).items():
+                        self.cache[(what, int(key))] = json.dumps(found).encode()
                 else:
                     self.cache[(what, pos)] = XS.gif_bytes(self.run, pos)
             return self.cache[(what, pos)]

@@ -18,8 +18,8 @@ from quadgait.explore_commands import DEFAULT_INTERVAL
 from quadgait.explore_data import Run, _num, card_frame
 from quadgait.explore_modules import _body, _gait, _params, _render, _sim, _summary
 
-__all__ = ["representatives", "diagram_targets", "simulate_rows", "diagram", "diagrams", "gif_bytes", "gifs",
-           "gif_targets"]
+__all__ = ["representatives", "diagram_targets", "simulate_rows", "diagram", "diagrams", "chunk_mates", "gif_bytes",
+           "gifs", "gif_targets"]
 
 
 def representatives(cell_gaits: Sequence[str], reps: Sequence[int], limit: int) -> list[int]:
@@ -132,6 +132,25 @@ def diagram(contact: np.ndarray, swing: np.ndarray, dt: float, t0: float, row: M
     }
 
 
+def _chunk(run: Run, n: int) -> int:
+    """The batch size the run simulated in: a sweep's chunk, an atlas's generation (candidates x starts)."""
+    spec = run.spec
+    if run.kind == "atlas":
+        return int(spec["emitters"]) * int(spec["batch"]) * int(spec["seeds"])
+    return int(spec.get("chunk") or max(n, 1))
+
+
+def chunk_mates(run: Run, position: int) -> list[int]:
+    """The rows to simulate for one row's diagram: itself on MuJoCo C; on MJX every row of its sweep chunk
+    (the same cost as a batch of the chunk's size, and the recorded numbers exactly)."""
+    if run.spec.get("engine", "mjx") != "mjx" or run.kind != "sweep":
+        return [int(position)]
+    frame = card_frame(run)
+    chunk = _chunk(run, 1)
+    key = frame["set_id"].to_numpy() // chunk
+    return [int(i) for i in np.flatnonzero(key == key[int(position)])]
+
+
 def _blocks(run: Run, frame, positions: Sequence[int]) -> list[tuple[list[int], list[int]]]:
     """Batches to re-simulate ``positions`` of ``frame`` in: (positions to keep, positions run).
 
@@ -141,7 +160,7 @@ def _blocks(run: Run, frame, positions: Sequence[int]) -> list[tuple[list[int], 
     positions = list(dict.fromkeys(int(p) for p in positions))
     if run.spec.get("engine", "mjx") != "mjx":
         return [(positions[i:i + 256], positions[i:i + 256]) for i in range(0, len(positions), 256)]
-    chunk = int(run.spec.get("chunk") or max(len(positions), 1))
+    chunk = _chunk(run, len(positions))
     key = (frame["set_id"].to_numpy() // chunk if run.kind == "sweep" else frame["generation"].to_numpy())
     wanted = set(positions)
     blocks, loose = [], []

@@ -188,7 +188,7 @@
     const size = Math.max(6, Math.min(12, 200 / Math.max(nx, ny)));
     const marks = [["differs", -1, {symbol: "x-thin", size, line: {width: 1.6, color: "black"}, color: "black"}, `${OTHER[s]} gait differs`],
       ["flagged", 1, {symbol: "triangle-down", size, color: D.mark_color}, "feet stutter / scuff"]];
-    for (const [kind, side, marker, name] of marks) {
+    for (const [kind, side, marker, name] of S.scatter ? [] : marks) { // (points get no marks, as in the PNG)
       const ks = C.id.map((_, k) => k).filter((k) => S[kind][k]);
       if (!ks.length) continue;
       traces.push({type: "scatter", mode: "markers", name, hoverinfo: "skip", marker, legendgroup: "marks",
@@ -525,7 +525,7 @@
     ];
     const duty = D.legs.map((l, j) => `${l} ${fmt(d.duty[j])}`).join(" ");
     const title = `footfalls: ${esc(d.gait)} (${esc(d.gait_quality || "n/a")})   CPG: ${esc(d.cpg_gait)}   speed ${fmt(d.speed)} m/s<br>duty ${duty}`;
-    const layout = {title: {text: title, font: {size: 12}}, barmode: "overlay", height: 300, margin: {l: 40, r: 10, t: 52, b: 72},
+    const layout = {title: {text: title, font: {size: 12}}, barmode: "overlay", height: 300, margin: {l: 40, r: 24, t: 52, b: 72},
       xaxis: {title: {text: "time (s)", font: {size: 11}}, range: [t0, t0 + d.n * dt], zeroline: false, showline: true, mirror: true, linecolor: "#444"},
       yaxis: {range: [3.6, -0.6], tickvals: [0, 1, 2, 3], ticktext: D.legs, zeroline: false, showgrid: false, showline: true, mirror: true, linecolor: "#444"},
       legend: {orientation: "h", x: 0.5, xanchor: "center", y: -0.32, font: {size: 10}}, plot_bgcolor: "white",
