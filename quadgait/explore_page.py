@@ -94,8 +94,9 @@ def default_out(run_dir: str | Path) -> Path:
     return Path(run_dir) / PAGE_NAME
 
 
-def check_out(path: Path) -> Path:
-    """Refuse a page path that is not ``.html`` or whose directory does not exist (one line)."""
+def check_out(path: Path, run_dir: Path | None = None) -> Path:
+    """Refuse a page path that is not ``.html``, whose directory does not exist, or that lies in the run
+    directory under a name without a leading ``_`` or ``.`` (``pandas.read_parquet(RUN_DIR)`` would read it)."""
     if path.suffix.lower() not in PAGE_SUFFIXES:
         raise ExploreError(f"--out {str(path)!r} must end in .html")
     parent = path.parent if str(path.parent) else Path(".")
@@ -103,6 +104,9 @@ def check_out(path: Path) -> Path:
         raise ExploreError(f"cannot write {str(path)!r}: directory {str(parent)!r} does not exist")
     if path.is_dir():
         raise ExploreError(f"--out {str(path)!r} is a directory")
+    if run_dir is not None and parent.resolve() == Path(run_dir).resolve() and not path.name.startswith(("_", ".")):
+        raise ExploreError(f"--out {str(path)!r}: a page in the run directory must be named _*.html, else "
+                           "pandas.read_parquet(RUN_DIR) tries to read it")
     return path
 
 
@@ -271,7 +275,7 @@ def explore_command(run_dir, out_file, diagrams, render_n, serve_page, port, qui
     XD, _ = _modules()
     if not Path(run_dir).is_dir():
         XD.open_run(run_dir)  # its one-line refusal (a missing directory, a file)
-    out = check_out(Path(out_file) if out_file else default_out(run_dir))
+    out = check_out(Path(out_file) if out_file else default_out(run_dir), Path(run_dir))
     if not (0 <= port <= 65535):
         raise ExploreError(f"--port must be in [0, 65535], got {port}")
     run, data, blocks = build_page(run_dir, diagrams=diagrams, render=render_n, progress=_progress(quiet),

@@ -87,7 +87,8 @@ def test_bad_input_is_one_line_with_exit_code_2_and_writes_nothing(tmp_path, tin
              ([str(tmp_path / "a.txt")], "is a file"),
              ([str(tiny), "--out", str(tmp_path / "page.txt")], "must end in .html"),
              ([str(tiny), "--out", str(tmp_path / "no" / "page.html")], "does not exist"),
-             ([str(tiny), "--out", str(tmp_path / "p.html"), "--diagrams", "-1"], ">= 0")]
+             ([str(tiny), "--out", str(tmp_path / "p.html"), "--diagrams", "-1"], ">= 0"),
+             ([str(tiny), "--out", str(tiny / "page.html")], "must be named _*.html")]
     for args, words in cases:
         with pytest.raises(SystemExit) as exit_:
             cli.main(["explore", *args])
@@ -95,7 +96,7 @@ def test_bad_input_is_one_line_with_exit_code_2_and_writes_nothing(tmp_path, tin
         assert exit_.value.code == 2, args
         assert len(err.splitlines()) == 1 and err.startswith("quadgait: error:") and words in err, (args, err)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.txt", "empty"]
-    assert not (empty / XP.PAGE_NAME).exists()
+    assert not (empty / XP.PAGE_NAME).exists() and not (tiny / "page.html").exists()
 
 
 def test_the_map_holds_each_cells_gaits_marks_and_sets(table):
