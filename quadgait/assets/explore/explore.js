@@ -188,11 +188,20 @@
     const size = Math.max(6, Math.min(12, 200 / Math.max(nx, ny)));
     const marks = [["differs", -1, {symbol: "x-thin", size, line: {width: 1.6, color: "black"}, color: "black"}, `${OTHER[s]} gait differs`],
       ["flagged", 1, {symbol: "triangle-down", size, color: D.mark_color}, "feet stutter / scuff"]];
+    // Many marks are drawn by markPaths as one SVG path of each kind over the plot (a plotly marker per cell is
+    // a DOM node of its own: 4,600 of them took 0.2 s to draw); few as plotly markers.
+    const many = C.id.length > 600;
+    const paths = [];
     for (const [kind, side, marker, name] of S.scatter ? [] : marks) { // (points get no marks, as in the PNG)
       const ks = C.id.map((_, k) => k).filter((k) => S[kind][k]);
       if (!ks.length) continue;
-      traces.push({type: "scatter", mode: "markers", name, hoverinfo: "skip", marker, legendgroup: "marks",
-        x: ks.map((k) => corner(X, C.ix[k], side)), y: ks.map((k) => corner(Y, C.iy[k], 1))});
+      const x = ks.map((k) => corner(X, C.ix[k], side)), y = ks.map((k) => corner(Y, C.iy[k], 1));
+      if (many) {
+        paths.push({kind, x, y, size});
+        traces.push({type: "scatter", mode: "markers", name, x: [null], y: [null], marker, legendgroup: "marks", hoverinfo: "skip"});
+      } else {
+        traces.push({type: "scatter", mode: "markers", name, hoverinfo: "skip", marker, legendgroup: "marks", x, y});
+      }
     }
     const xa = axisLayout(X, !S.scatter), ya = axisLayout(Y, !S.scatter);
     if (rotate(X) && X.explicit_ticks) xa.tickangle = -45;
@@ -200,6 +209,7 @@
     layout.xaxis = xa;
     layout.yaxis = ya;
     Plotly.newPlot(div, traces, layout, {responsive: true, displaylogo: false});
+    if (paths.length) { markPaths(div, paths); div.on("plotly_afterplot", () => markPaths(div, paths)); }
     div.on("plotly_click", (ev) => {
       const p = ev.points.find((q) => q.data.meta && q.data.meta.role === "cells");
       if (!p) return;
@@ -207,6 +217,34 @@
       if (id in cellIndex) showCell(id);
     });
     plots.push({div, kind: "grid", overlay, nx, ny, source: s});
+  }
+
+  // Marks as one SVG path per kind, in the plot's own pixel coordinates: downward red triangles, black crosses
+  // (the shapes and sizes of the plotly markers they stand for); drawn again after every redraw or zoom.
+  function markPaths(gd, paths) {
+    const L = gd._fullLayout, xa = L.xaxis, ya = L.yaxis, W = L._size.w, H = L._size.h;
+    const svg = gd.querySelector(".main-svg");
+    if (!svg || !xa || !xa.l2p) return;
+    const NS = "http://www.w3.org/2000/svg";
+    let g = svg.querySelector("g.qg-marks");
+    if (!g) { g = document.createElementNS(NS, "g"); g.setAttribute("class", "qg-marks"); svg.appendChild(g); }
+    g.setAttribute("transform", `translate(${L._size.l},${L._size.t})`);
+    g.textContent = "";
+    for (const p of paths) {
+      const h = p.size / 2, parts = [];
+      for (let k = 0; k < p.x.length; k++) {
+        const x = xa.l2p(xa.d2l(p.x[k])), y = ya.l2p(ya.d2l(p.y[k]));
+        if (!(x >= 0 && x <= W && y >= 0 && y <= H)) continue;
+        parts.push(p.kind === "flagged" ? `M${(x - h).toFixed(1)},${(y - h * 0.8).toFixed(1)}h${(2 * h).toFixed(1)}L${x.toFixed(1)},${(y + h).toFixed(1)}Z`
+          : `M${(x - h).toFixed(1)},${(y - h).toFixed(1)}l${(2 * h).toFixed(1)},${(2 * h).toFixed(1)}m0,${(-2 * h).toFixed(1)}l${(-2 * h).toFixed(1)},${(2 * h).toFixed(1)}`);
+      }
+      const path = document.createElementNS(NS, "path");
+      path.setAttribute("d", parts.join(""));
+      if (p.kind === "flagged") path.setAttribute("fill", D.mark_color);
+      else { path.setAttribute("fill", "none"); path.setAttribute("stroke", "black"); path.setAttribute("stroke-width", "1.2"); }
+      path.setAttribute("pointer-events", "none");
+      g.appendChild(path);
+    }
   }
 
   function baseLayout(title, notes) {
