@@ -54,7 +54,7 @@ _EXPORTS = {
     "ENGINES": "engines.common",
     "Recording": "engines.common",
     "Rollout": "engines.common",
-    "SimConfig": "engines.common",
+    "SimConfig": "config",
     "make_rollout": "engines.mjx",
     "simulate": "engines.simulate",
 }

@@ -27,6 +27,10 @@ __all__ = [
     "SEARCH_AGGREGATES",
     "SEARCH_METHODS",
     "SWING_RULES",
+    "SWING_RULE",
+    "CPG_START",
+    "CPG_INTEGRATORS",
+    "CPG_INTEGRATOR",
 ]
 
 LEGS = ("LF", "LH", "RF", "RH")  # seed section 1: legs 1-4 (docs/model.md, reading 1)
@@ -44,6 +48,15 @@ ENGINES = {
 }
 # Swing/stance rules (SimConfig.swing_rule): docs/model.md, reading 3, and its alternative.
 SWING_RULES = ("flexor_over_extensor", "flexor_active")
+SWING_RULE = "flexor_over_extensor"  # the default: docs/model.md, reading 3
+CPG_START = "random"  # the default CPG start (SimConfig.start, model.cpg.initial_state)
+# How the network is advanced over one control step (SimConfig.cpg_integrator, model.cpg.integrate).
+CPG_INTEGRATORS = {
+    "euler": "explicit Euler, x += h dx/dt",
+    "exponential": "exponential Euler: the linear leaks -u/T_r, -v/T_a integrated exactly over h, inputs held",
+}
+# The default integrator: nearer a fine run than explicit Euler at the same cost (docs/engines.md).
+CPG_INTEGRATOR = "exponential"
 # Which gait a table's reader (a plot, an objective) takes: the footfalls' or the CPG's.
 GAIT_SOURCES = ("footfall", "cpg")
 # How a sweep picks its sets (SweepSpec.sampling).

@@ -14,6 +14,7 @@ import click
 
 from quadgait import _choices
 from quadgait._version import __version__
+from quadgait.config import DEFAULTS, default_window
 from quadgait.errors import QuadgaitError
 
 LEG_NAMES = _choices.LEGS  # = quadgait.body.LEGS, quadgait.analysis.gait.LEGS
@@ -75,8 +76,8 @@ def _cli_values(assignments: tuple[str, ...], params_file: str | None, *under: _
 
 
 def _default_window(duration: float) -> float:
-    """The analysed window when --window is not given: the last min(4 s, duration / 2)."""
-    return min(4.0, duration / 2) if duration > 0 else 1.0
+    """The analysed window when --window is not given (:func:`quadgait.config.default_window`)."""
+    return default_window(duration)
 
 
 def _config(duration: float, window: float | None, **settings: Any):
@@ -91,22 +92,22 @@ def _config(duration: float, window: float | None, **settings: Any):
 @click.option("--set", "assignments", multiple=True, metavar="NAME=VALUE",
               help="Override a parameter (readable name or paper symbol), e.g. --set k2=0.05. Repeatable.")
 @click.option("--params", "params_file", metavar="FILE.toml", help="Parameter file ([params] and [body] tables).")
-@click.option("--duration", type=float, default=8.0, show_default=True, help="Simulated seconds.")
-@click.option("--window", type=float, default=None, help="Final seconds analysed [default: min(4, duration/2)].")
+@click.option("--duration", type=float, default=DEFAULTS.duration, show_default=True, help="Simulated seconds.")
+@click.option("--window", type=float, default=None, help=f"Final seconds analysed [default: min({DEFAULTS.record_window:g}, duration/2)].")
 @click.option("--seed", type=int, default=0, show_default=True, help="Seed of the random CPG start.")
-@click.option("--start", type=click.Choice(START_CHOICES), default="random", show_default=True,
+@click.option("--start", type=click.Choice(START_CHOICES), default=DEFAULTS.start, show_default=True,
               help="CPG start state.")
 @click.option("--dt", type=float, default=None, help="Time step in s [default: the model's, 0.001].")
-@click.option("--load-signal", type=click.Choice(LOAD_SIGNAL_CHOICES), default="foot_normal",
+@click.option("--load-signal", type=click.Choice(LOAD_SIGNAL_CHOICES), default=DEFAULTS.load_signal,
               show_default=True, help="Leg load fed back to the flexor (docs/model.md, reading 5).")
-@click.option("--swing-rule", type=click.Choice(SWING_RULE_CHOICES), default="flexor_over_extensor", show_default=True,
+@click.option("--swing-rule", type=click.Choice(SWING_RULE_CHOICES), default=DEFAULTS.swing_rule, show_default=True,
               help=SWING_RULE_HELP)
 @click.option("--model", "model_file", metavar="FILE.xml", default=None, help="MJCF model [default: bundled].")
 @click.option("--speed", "speed_command", type=float, default=None,
               help="Speed command in m/s: the seven speed parameters from the speed schedule.")
 @click.option("--schedule", "schedule_file", metavar="FILE.toml", default=None,
               help="Speed schedule for --speed [the bundled speed_schedule.toml].")
-@click.option("--engine", type=click.Choice(ENGINE_CHOICES), default="mjx", show_default=True, help=ENGINE_HELP)
+@click.option("--engine", type=click.Choice(ENGINE_CHOICES), default=DEFAULTS.engine, show_default=True, help=ENGINE_HELP)
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
 @click.option("--plot", "plot_file", metavar="FILE.png", default=None,
               help="Write the gait diagram (footfalls over the CPG's stance phases).")
@@ -233,19 +234,19 @@ def headline(schedule_file, assignments, params_file, commands, starts, walk_com
 @click.option("--params", "params_file", metavar="FILE.toml", help="Fixed overrides from a parameter file.")
 @click.option("--file", "sweep_file", metavar="SWEEP.toml", help="A sweep file with the same settings.")
 @click.option("--out", "out_dir", metavar="DIR", help="Output directory (Parquet chunks + manifest).")
-@click.option("--duration", type=float, help="Simulated seconds per set [8].")
-@click.option("--window", type=float, help="Final seconds analysed [min(4, duration/2)].")
-@click.option("--interval", type=float, help="Recording interval in s [0.002].")
+@click.option("--duration", type=float, help=f"Simulated seconds per set [{DEFAULTS.duration:g}].")
+@click.option("--window", type=float, help=f"Final seconds analysed [min({DEFAULTS.record_window:g}, duration/2)].")
+@click.option("--interval", type=float, help=f"Recording interval in s [{DEFAULTS.record_interval:g}].")
 @click.option("--samples", type=int, help="Number of sampled sets (with --sampling random or lhs).")
 @click.option("--sampling", type=click.Choice(SAMPLING_CHOICES), help="Full grid, or random / Latin-hypercube samples [grid].")
 @click.option("--seed", type=int, help="Seed of the sampling and of the CPG starts [0].")
 @click.option("--replicates", type=int, help="CPG start seeds per parameter combination [1].")
 @click.option("--chunk", type=int, help="Sets per batch (one compile serves all chunks) [from the number of sets].")
-@click.option("--start", type=click.Choice(START_CHOICES), help="CPG start state [random].")
-@click.option("--load-signal", type=click.Choice(LOAD_SIGNAL_CHOICES), help="Load fed back to the flexor [foot_normal].")
-@click.option("--swing-rule", type=click.Choice(SWING_RULE_CHOICES), help=SWING_RULE_HELP + " [flexor_over_extensor]")
+@click.option("--start", type=click.Choice(START_CHOICES), help=f"CPG start state [{DEFAULTS.start}].")
+@click.option("--load-signal", type=click.Choice(LOAD_SIGNAL_CHOICES), help=f"Load fed back to the flexor [{DEFAULTS.load_signal}].")
+@click.option("--swing-rule", type=click.Choice(SWING_RULE_CHOICES), help=SWING_RULE_HELP + f" [{DEFAULTS.swing_rule}]")
 @click.option("--dt", type=float, help="Time step in s [the model's, 0.001].")
-@click.option("--engine", type=click.Choice(ENGINE_CHOICES), help=ENGINE_HELP + " [mjx]")
+@click.option("--engine", type=click.Choice(ENGINE_CHOICES), help=ENGINE_HELP + f" [{DEFAULTS.engine}]")
 @click.option("--model", "model_file", metavar="FILE.xml", help="MJCF model [bundled].")
 @click.option("--schedule", metavar="FILE.toml", help="Speed schedule for a speed axis [the bundled speed_schedule.toml].")
 @click.option("--overwrite", is_flag=True, help="Replace a different sweep in --out.")
@@ -298,12 +299,12 @@ def sweep(axis_texts, assignments, params_file, sweep_file, out_dir, overwrite, 
 @click.option("--window-length", type=float, default=None, help="Analysis window in s [2.0].")
 @click.option("--hop", type=float, default=None, help="Seconds between analysis windows [0.5].")
 @click.option("--persist", type=int, default=None, help="Windows a new gait must hold to count as a transition [3].")
-@click.option("--start", type=click.Choice(START_CHOICES), default="random", show_default=True, help="CPG start state.")
-@click.option("--load-signal", type=click.Choice(LOAD_SIGNAL_CHOICES), default="foot_normal", show_default=True,
+@click.option("--start", type=click.Choice(START_CHOICES), default=DEFAULTS.start, show_default=True, help="CPG start state.")
+@click.option("--load-signal", type=click.Choice(LOAD_SIGNAL_CHOICES), default=DEFAULTS.load_signal, show_default=True,
               help="Load fed back to the flexor.")
-@click.option("--swing-rule", type=click.Choice(SWING_RULE_CHOICES), default="flexor_over_extensor",
+@click.option("--swing-rule", type=click.Choice(SWING_RULE_CHOICES), default=DEFAULTS.swing_rule,
               show_default=True, help=SWING_RULE_HELP)
-@click.option("--engine", type=click.Choice(ENGINE_CHOICES), default="mjx", show_default=True, help=ENGINE_HELP)
+@click.option("--engine", type=click.Choice(ENGINE_CHOICES), default=DEFAULTS.engine, show_default=True, help=ENGINE_HELP)
 @click.option("--schedule", metavar="FILE.toml", help="Speed schedule [the bundled speed_schedule.toml].")
 @click.option("--model", "model_file", metavar="FILE.xml", help="MJCF model [bundled].")
 @click.option("--chunk", type=int, default=None, help="Ramps per batch [8].")
@@ -549,7 +550,7 @@ def _sweep_plots(spec, table, out: Path) -> list[Path]:
 @click.option("--out", "out_dir", default="quadgait-demo", show_default=True, metavar="DIR",
               help="Output directory.")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
-@click.option("--engine", type=click.Choice(ENGINE_CHOICES), default="mjx", show_default=True, help=ENGINE_HELP)
+@click.option("--engine", type=click.Choice(ENGINE_CHOICES), default=DEFAULTS.engine, show_default=True, help=ENGINE_HELP)
 def demo(out_dir, quiet, engine) -> None:
     """A small default sweep (k2 x theta_d.st, 209 sets) with its heatmap, into ./quadgait-demo/."""
     from quadgait.workflows.sweep import DEMO_SWEEP
@@ -564,15 +565,15 @@ def _run_options(what: str):
         click.option("--set", "assignments", multiple=True, metavar="NAME=VALUE", help="A fixed override. Repeatable."),
         click.option("--params", "params_file", metavar="FILE.toml",
                      help="Fixed overrides (and start point) from a file."),
-        click.option("--duration", type=float, default=8.0, show_default=True),
-        click.option("--window", type=float, default=None, help="Final seconds analysed [min(4, duration/2)]."),
-        click.option("--start", type=click.Choice(START_CHOICES), default="random", show_default=True),
-        click.option("--load-signal", type=click.Choice(LOAD_SIGNAL_CHOICES), default="foot_normal",
+        click.option("--duration", type=float, default=DEFAULTS.duration, show_default=True),
+        click.option("--window", type=float, default=None, help=f"Final seconds analysed [min({DEFAULTS.record_window:g}, duration/2)]."),
+        click.option("--start", type=click.Choice(START_CHOICES), default=DEFAULTS.start, show_default=True),
+        click.option("--load-signal", type=click.Choice(LOAD_SIGNAL_CHOICES), default=DEFAULTS.load_signal,
                      show_default=True),
-        click.option("--swing-rule", type=click.Choice(SWING_RULE_CHOICES), default="flexor_over_extensor",
+        click.option("--swing-rule", type=click.Choice(SWING_RULE_CHOICES), default=DEFAULTS.swing_rule,
                      show_default=True, help=SWING_RULE_HELP),
         click.option("--model", "model_file", metavar="FILE.xml", default=None),
-        click.option("--engine", type=click.Choice(ENGINE_CHOICES), default="mjx", show_default=True, help=ENGINE_HELP),
+        click.option("--engine", type=click.Choice(ENGINE_CHOICES), default=DEFAULTS.engine, show_default=True, help=ENGINE_HELP),
         click.option("--out", "out_dir", required=True, metavar="DIR", help="Output directory."),
         click.option("--overwrite", is_flag=True, help=f"Replace a different {what} in --out."),
         click.option("--quiet", is_flag=True, help="No progress bar."),
@@ -796,14 +797,14 @@ def plot_profile(out_dir, x, output, gait_source) -> None:
 @click.option("--playback", type=float, default=1.0, show_default=True,
               help="Playback speed: 0.25 shows the run four times slower.")
 @click.option("--seed", type=int, default=0, show_default=True)
-@click.option("--start", type=click.Choice(START_CHOICES), default="random", show_default=True)
+@click.option("--start", type=click.Choice(START_CHOICES), default=DEFAULTS.start, show_default=True)
 @click.option("--model", "model_file", metavar="FILE.xml", default=None)
 @click.option("--fps", type=float, default=30.0, show_default=True)
 @click.option("--width", type=int, default=480, show_default=True)
 @click.option("--height", type=int, default=320, show_default=True)
 @click.option("--camera", type=click.Choice(CAMERA_CHOICES), default="track", show_default=True,
               help="A camera that follows the trunk.")
-@click.option("--engine", type=click.Choice(ENGINE_CHOICES), default="mjx", show_default=True, help=ENGINE_HELP)
+@click.option("--engine", type=click.Choice(ENGINE_CHOICES), default=DEFAULTS.engine, show_default=True, help=ENGINE_HELP)
 def render(video, assignments, params_file, duration, window, playback, seed, start, model_file, fps, width, height,
            camera, engine) -> None:
     """A video of one parameter set (MuJoCo's offscreen renderer; MUJOCO_GL=egl by default)."""

@@ -112,7 +112,9 @@ def test_the_cli_choices_are_the_modules_constants():
 
     assert sim.ENGINES is _choices.ENGINES and cli.ENGINE_CHOICES == tuple(sim.ENGINES) == tuple(bench.ENGINES)
     assert sim.LOAD_SIGNALS is _choices.LOAD_SIGNALS and cli.LOAD_SIGNAL_CHOICES == tuple(sim.LOAD_SIGNALS)
-    assert cli.START_CHOICES is sim.CPG_STARTS is _choices.CPG_STARTS
+    from quadgait import config
+
+    assert cli.START_CHOICES is config.CPG_STARTS is _choices.CPG_STARTS
     assert cli.SWING_RULE_CHOICES is cpg.SWING_RULES is _choices.SWING_RULES
     assert cli.GAIT_SOURCE_CHOICES is gait.GAIT_SOURCES is heatmap.GAIT_SOURCES is _choices.GAIT_SOURCES
     assert cli.SAMPLING_CHOICES is sweep.SAMPLINGS is _choices.SAMPLINGS

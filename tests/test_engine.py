@@ -236,7 +236,7 @@ def test_exponential_euler_and_substeps_converge_to_the_fine_euler_network():
     def run(h, n, **kw):
         s = s0
         for _ in range(n):
-            s = cpg.integrate(s, p, zero, zero, h, **kw)
+            s = cpg.integrate(s, p, zero, zero, h, **{"method": "euler", **kw})
         return np.concatenate(s)
 
     fine = run(1e-5, 20000)  # 0.2 s

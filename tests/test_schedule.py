@@ -149,7 +149,8 @@ def test_a_schedule_carries_its_k2_into_speed_sweeps_and_the_headline(tmp_path, 
 
     monkeypatch.setattr(hl, "evaluate", stop)
     with pytest.raises(StopIteration):
-        hl.check(schedule, headline=hl.Headline(commands=3, starts=1, walk_commands=1, fast_commands=1))
+        hl.check(schedule, headline=hl.Headline(commands=3, starts=1, walk_commands=1, fast_commands=1), duration=2.0,
+                 window=1.0, engine="mujoco")
     k = seen["sets"][seen["sets"].arm == "K"]
     assert set(k.load_feedback_gain) == {0.123}
     bad = tmp_path / "bad.toml"

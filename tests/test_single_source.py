@@ -32,7 +32,7 @@ def test_every_module_s_legs_are_the_one_tuple():
 
 def test_no_module_spells_the_legs_again():
     spelled = re.compile(r"""["']LF["']\s*,\s*["']LH["']""")
-    again = [p.name for p in PACKAGE.glob("*.py") if p.name != "_choices.py" and spelled.search(p.read_text())]
+    again = [p.name for p in PACKAGE.rglob("*.py") if p.name != "_choices.py" and spelled.search(p.read_text())]
     assert again == []
 
 
@@ -149,3 +149,61 @@ def test_the_bench_goals_are_stated_once():
     assert only_c["best_engine_over_rollout_replay"] is True and only_c["mujoco_over_python_loop"] is False
     assert all(only_c[k] is None for k in ("fused_over_rollout_replay", "controller_overhead",
                                             "fused_over_python_loop", "compile_cached_s"))
+
+
+# --- simulation defaults: stated once, in quadgait.config.SimConfig ---------------------------
+
+_SIM_FIELDS = {"duration": "duration", "window": "record_window", "interval": "record_interval", "start": "start",
+               "load_signal": "load_signal", "engine": "engine", "swing_rule": "swing_rule"}
+
+
+def test_the_specs_take_their_simulation_defaults_from_simconfig():
+    from quadgait.config import DEFAULTS
+    from quadgait.workflows import atlas, search, sweep
+
+    for spec in (sweep.SweepSpec, search.SearchSpec, atlas.AtlasSpec):
+        fields = {f.name: f.default for f in dataclasses.fields(spec)}
+        for name, config_name in _SIM_FIELDS.items():
+            if name in fields:
+                assert fields[name] == getattr(DEFAULTS, config_name), (spec.__name__, name)
+
+
+def test_the_command_line_takes_its_simulation_defaults_from_simconfig():
+    from quadgait.config import DEFAULTS
+
+    options = {"--duration": DEFAULTS.duration, "--start": DEFAULTS.start, "--load-signal": DEFAULTS.load_signal,
+               "--swing-rule": DEFAULTS.swing_rule, "--engine": DEFAULTS.engine}
+    seen = 0
+    for name, command in cli.cli.commands.items():
+        if name in ("headline", "render", "bench", "plot"):  # the headline's 12 s runs and render's clip are their own
+            continue
+        for param in command.params:
+            flag = next((o for o in param.opts if o in options), None)
+            if flag and isinstance(param.default, (str, float, int)):
+                assert param.default == options[flag], (name, flag, param.default)
+                seen += 1
+    assert seen >= 20  # run, ramp, demo, search, atlas, render carry these options
+
+
+def test_the_controller_and_the_cpg_share_simconfig_s_model_defaults():
+    import inspect
+
+    from quadgait.config import DEFAULTS
+    from quadgait.model import controller, cpg
+
+    sig = inspect.signature(controller.make_controller).parameters
+    assert (sig["start"].default, sig["integrator"].default, sig["swing_rule"].default) == (
+        DEFAULTS.start, DEFAULTS.cpg_integrator, DEFAULTS.swing_rule)
+    assert inspect.signature(cpg.integrate).parameters["method"].default == DEFAULTS.cpg_integrator
+    assert inspect.signature(cpg.in_swing).parameters["rule"].default == DEFAULTS.swing_rule
+    assert inspect.signature(cpg.initial_state).parameters["start"].default == DEFAULTS.start
+
+
+def test_no_module_restates_a_simulation_default():
+    """The literal defaults appear as defaults only in quadgait/config.py and quadgait/_choices.py."""
+    restated = re.compile(r"""(duration: float = 8\.0|window: float = 4\.0|: str = "(random|mjx|foot_normal|"""
+                          r"""flexor_over_extensor|exponential)"|default="(random|mjx|foot_normal|flexor_over_extensor)"|"""
+                          r""""--duration", type=float, default=8\.0)""")
+    again = sorted(str(p.relative_to(PACKAGE)) for p in PACKAGE.rglob("*.py")
+                   if p.name not in ("config.py", "_choices.py") and restated.search(p.read_text()))
+    assert again == []

@@ -26,6 +26,7 @@ from typing import Any, NamedTuple
 import jax
 import numpy as np
 
+from quadgait import _choices
 from quadgait.model import control, cpg
 from quadgait.model.params import PARAMETER_INFO, Params
 
@@ -60,10 +61,10 @@ class Controller(NamedTuple):
 def make_controller(
     params: Params,
     *,
-    start: str = "random",
-    integrator: str = "exponential",
+    start: str = _choices.CPG_START,
+    integrator: str = _choices.CPG_INTEGRATOR,
     substeps: int = 1,
-    swing_rule: str = "flexor_over_extensor",
+    swing_rule: str = _choices.SWING_RULE,
 ) -> Controller:
     """The controller for ``params`` (Table 1 fields: scalars, or [B, 4] arrays for a NumPy batch, :func:`per_set`).
 

@@ -35,10 +35,7 @@ __all__ = [
 ]
 
 # How the network is advanced over one control step (SimConfig.cpg_integrator).
-INTEGRATORS = {
-    "euler": "explicit Euler, x += h dx/dt",
-    "exponential": "exponential Euler: the linear leaks -u/T_r, -v/T_a integrated exactly over h, inputs held",
-}
+INTEGRATORS = _choices.CPG_INTEGRATORS
 
 
 class CPGState(NamedTuple):
@@ -184,7 +181,7 @@ def integrate(
     feed_flexor: Any,
     dt: float,
     *,
-    method: str = "euler",
+    method: str = _choices.CPG_INTEGRATOR,
     substeps: int = 1,
     xp: Any = None,
 ) -> CPGState:
@@ -208,7 +205,7 @@ def integrate(
 SWING_RULES = _choices.SWING_RULES
 
 
-def in_swing(state: CPGState, xp: Any = None, rule: str = "flexor_over_extensor") -> Any:
+def in_swing(state: CPGState, xp: Any = None, rule: str = _choices.SWING_RULE) -> Any:
     """Swing/stance rule, Eqs. (3), (6): leg i swings while y_f > y_e (docs/model.md, reading 3,
     ``"flexor_over_extensor"``), or while y_f > 0 (the alternative reading, ``"flexor_active"``).
 
@@ -220,7 +217,7 @@ def in_swing(state: CPGState, xp: Any = None, rule: str = "flexor_over_extensor"
     return y_f > y_e
 
 
-def initial_state(key: jax.Array, start: str = "random") -> CPGState:
+def initial_state(key: jax.Array, start: str = _choices.CPG_START) -> CPGState:
     """A start state of the network (JAX, float32; both engines draw their starts here).
 
     ``"random"``: u uniform in [0, 1) and v uniform in [0, 0.5) for every neuron, drawn

@@ -42,6 +42,7 @@ import numpy as np
 from quadgait.analysis.gait import GAIT_SOURCES, LEGS, source_columns
 from quadgait.analysis.naming import without_lead
 from quadgait.body import Body
+from quadgait.config import DEFAULTS
 from quadgait.errors import QuadgaitError
 from quadgait.workflows.loop import (
     Vary,
@@ -92,12 +93,12 @@ class AtlasSpec:
     lag_cells: int = 10
     overrides: tuple[tuple[str, float], ...] = ()
     body_overrides: tuple[tuple[str, float], ...] = ()
-    duration: float = 8.0
-    window: float = 4.0
-    start: str = "random"
-    load_signal: str = "foot_normal"
-    engine: str = "mjx"
-    swing_rule: str = "flexor_over_extensor"  # quadgait.model.cpg.SWING_RULES
+    duration: float = DEFAULTS.duration
+    window: float = DEFAULTS.record_window
+    start: str = DEFAULTS.start
+    load_signal: str = DEFAULTS.load_signal
+    engine: str = DEFAULTS.engine
+    swing_rule: str = DEFAULTS.swing_rule  # quadgait.model.cpg.SWING_RULES
     model: str | None = None
     start_values: tuple[tuple[str, float], ...] = ()  # start point (column, value); default: the base values
     schedule: str | None = None  # the headline objective's speed schedule; None: the bundled one

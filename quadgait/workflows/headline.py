@@ -149,7 +149,7 @@ def design(schedules: Sequence[SpeedSchedule], models: Sequence[Mapping[str, flo
     return frame
 
 
-def evaluate(sets, *, duration: float = 8.0, window: float = 4.0, engine: str = "mujoco", chunk: int = 256,
+def evaluate(sets, *, duration: float, window: float, engine: str, chunk: int = 256,
              model: str | None = None, on_chunk=None, **settings: Any):
     """Simulate the runs of :func:`design` (in chunks of at most ``chunk``) and return their
     gait-analysis rows (:func:`quadgait.analysis.summary.to_frame`) with the design's columns kept.
@@ -321,8 +321,8 @@ def start_seeds(seed: int, starts: int) -> np.ndarray:
 
 
 def check(schedule: SpeedSchedule, model: Mapping[str, float] | None = None, body: Mapping[str, float] | None = None,
-          headline: Headline = Headline(), *, seed: int = 0, duration: float = 12.0, window: float = 8.0,
-          engine: str = "mujoco", model_file: str | None = None, on_chunk=None):
+          headline: Headline = Headline(), *, seed: int = 0, duration: float, window: float, engine: str,
+          model_file: str | None = None, on_chunk=None):
     """One candidate's headline: its runs and its constraint row. ``body`` and ``model`` (k2 and any
     other non-speed values) are laid over the schedule's own ([body] and [params] of its file)."""
     body_values = {**dict(schedule.body), **dict(body or {})}

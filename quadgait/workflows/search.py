@@ -31,6 +31,7 @@ import numpy as np
 
 from quadgait._version import __version__
 from quadgait.body import BODY_PARAMETERS, Body
+from quadgait.config import DEFAULTS
 from quadgait.model.params import PARAMETER_INFO
 from quadgait.workflows.loop import (
     SearchError,
@@ -93,12 +94,12 @@ class SearchSpec:
     sigma: float = 0.25  # initial step, in units of each parameter's range
     overrides: tuple[tuple[str, float], ...] = ()
     body_overrides: tuple[tuple[str, float], ...] = ()
-    duration: float = 8.0
-    window: float = 4.0
-    start: str = "random"
-    load_signal: str = "foot_normal"
-    engine: str = "mjx"  # physics engine (quadgait.engines.simulate.ENGINES)
-    swing_rule: str = "flexor_over_extensor"  # quadgait.model.cpg.SWING_RULES
+    duration: float = DEFAULTS.duration
+    window: float = DEFAULTS.record_window
+    start: str = DEFAULTS.start
+    load_signal: str = DEFAULTS.load_signal
+    engine: str = DEFAULTS.engine  # physics engine (quadgait.engines.simulate.ENGINES)
+    swing_rule: str = DEFAULTS.swing_rule  # quadgait.model.cpg.SWING_RULES
     gait_source: str = "footfall"  # which gait the objective reads (GAIT_SOURCES)
     model: str | None = None
     start_values: tuple[tuple[str, float], ...] = ()  # start point (column, value); default: the base values

@@ -39,6 +39,7 @@ from quadgait._version import __version__
 from quadgait.body import BODY_PARAMETERS, Body, default_body, variants
 from quadgait.body import load as load_body
 from quadgait.engines.simulate import SimConfig, simulate
+from quadgait.config import DEFAULTS
 from quadgait.errors import ParameterError, QuadgaitError
 from quadgait.model.params import (
     PARAMETER_INFO,
@@ -182,14 +183,14 @@ class SweepSpec:
     samples: int | None = None  # number of sets for random / lhs
     seed: int = 0  # sampling and CPG start seeds
     replicates: int = 1  # CPG start seeds per parameter combination
-    duration: float = 8.0
-    window: float = 4.0
-    interval: float = 0.002
-    start: str = "random"
-    load_signal: str = "foot_normal"
+    duration: float = DEFAULTS.duration
+    window: float = DEFAULTS.record_window
+    interval: float = DEFAULTS.record_interval
+    start: str = DEFAULTS.start
+    load_signal: str = DEFAULTS.load_signal
     dt: float | None = None
-    engine: str = "mjx"  # physics engine (quadgait.engines.simulate.ENGINES)
-    swing_rule: str = "flexor_over_extensor"  # quadgait.model.cpg.SWING_RULES
+    engine: str = DEFAULTS.engine  # physics engine (quadgait.engines.simulate.ENGINES)
+    swing_rule: str = DEFAULTS.swing_rule  # quadgait.model.cpg.SWING_RULES
     chunk: int | None = None  # sets per batch; None: chosen from the number of sets
     model: str | None = None  # MJCF path; None: the bundled body
     schedule: str | None = None  # speed schedule TOML for a speed axis; None: the bundled one
