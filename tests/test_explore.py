@@ -320,3 +320,24 @@ def test_ramp_and_atlas_pages(browser, tmp_path):
         else:
             assert commands and all(c.startswith("quadgait run --set k2=") and "--engine mujoco" in c for c in commands)
         assert js_errors(browser) == []
+
+
+def test_render_puts_a_gif_of_a_set_in_the_page(browser, tiny, table, tmp_path):
+    from quadgait.explore_modules import _render
+
+    ok, why = _render().rendering_available()
+    if not ok:
+        pytest.skip(f"no offscreen rendering here: {why}")
+    path = tmp_path / "gif.html"
+    XP.explore_command.main(args=[str(tiny), "--out", str(path), "--diagrams", "0", "--render", "1", "--quiet"],
+                            standalone_mode=False)
+    open_page(browser, path.resolve().as_uri())
+    gifs = browser.execute_script("return Object.keys(JSON.parse(document.getElementById('qg-gifs').textContent))")
+    assert len(gifs) == 1
+    i = int(gifs[0])
+    browser.execute_script(f"window.qgExplore.showCell(window.qgExplore.cellOfRow({i}))")
+    size = wait_for(browser, f"const g = document.querySelector('#gif-{i} img'); "
+                             "return g && g.complete && g.naturalWidth ? [g.naturalWidth, g.naturalHeight] : null",
+                    "the set's GIF")
+    assert size == [320, 224]
+    assert js_errors(browser) == []
