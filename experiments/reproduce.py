@@ -16,7 +16,7 @@ e. duty factor and stride frequency vs speed and Froude number, beside the anima
    trot-gallop near 2-3; duty factor falls with speed).
 
 Usage: python experiments/reproduce.py [--speeds 0.3:2.5:12] [--k2 0:0.16:9] [--replicates 3]
-       [--duration 10] [--out runs/reproduce] [--docs docs]
+       [--duration 10] [--out runs/reproduce] [--docs docs] [--schedule FILE --k2-feedback K --engine mujoco]
 """
 
 from __future__ import annotations
@@ -43,6 +43,8 @@ def run(args) -> pd.DataFrame:
         duration=args.duration,
         window=args.duration / 2,
         seed=1,
+        schedule=args.schedule,
+        engine=args.engine,
     )
     report = sw.run_sweep(spec, args.out)
     print(f"sweep: {report.sets_run} sets run, {report.chunks_skipped} chunks resumed, {report.wall_s:.0f} s, "
@@ -117,7 +119,7 @@ def tilt_analysis(table: pd.DataFrame, docs: Path) -> pd.DataFrame:
     ax2.axis("off")
     if combos is not None and len(combos):
         text = combos.to_string()
-        ax2.text(0, 1, "tilt types (LF+RH, LH+RF) of the k2 = 0 trot at a speed\n-> gait at that speed with k2 = 0.08"
+        ax2.text(0, 1, "tilt types (LF+RH, LH+RF) of the k2 = 0 trot at a speed\n-> gait at that speed with k2 = " + f"{K2_PAPER:g}"
                  "\n(counts over speeds x starts)\n\n" + text, family="monospace", va="top", fontsize=8)
     fig.savefig(docs / "reproduce_d_tilt.png", dpi=130)
     return tilts
@@ -126,11 +128,11 @@ def tilt_analysis(table: pd.DataFrame, docs: Path) -> pd.DataFrame:
 def fig_duty_stride(fb: pd.DataFrame, nofb: pd.DataFrame, docs: Path) -> None:
     fig = Figure(figsize=(12, 4.5), layout="constrained")
     ax1, ax2 = fig.add_subplot(1, 2, 1), fig.add_subplot(1, 2, 2)
-    for data, label, style in ((fb, "k2 = 0.08", "-o"), (nofb, "k2 = 0", "--s")):
-        ax1.plot(data["froude"], data["duty"], style, label=label, color="k" if label == "k2 = 0.08" else "0.5")
+    for data, label, style in ((fb, f"k2 = {K2_PAPER:g}", "-o"), (nofb, "k2 = 0", "--s")):
+        ax1.plot(data["froude"], data["duty"], style, label=label, color="k" if label == f"k2 = {K2_PAPER:g}" else "0.5")
         for fr, duty, g in zip(data["froude"], data["duty"], data["gait"]):
             ax1.plot(fr, duty, "o", color=GAIT_COLORS.get(g, "k"), ms=6)
-        ax2.plot(data["speed_mps"], data["stride_hz"], style, label=label, color="k" if label == "k2 = 0.08" else "0.5")
+        ax2.plot(data["speed_mps"], data["stride_hz"], style, label=label, color="k" if label == f"k2 = {K2_PAPER:g}" else "0.5")
     for fr, text in ((0.5, "walk-trot\n(Fr 0.5)"), (2.5, "trot-gallop\n(Fr 2-3)")):
         ax1.axvline(fr, color="tab:red", lw=0.8, ls=":")
         ax1.text(fr, 0.9, text, color="tab:red", fontsize=7, ha="center")
@@ -152,7 +154,7 @@ def fig_speed_vs_command(fb: pd.DataFrame, nofb: pd.DataFrame, docs: Path) -> No
     ax = fig.add_subplot(1, 1, 1)
     lim = [0, max(fb.index.max(), 2.6)]
     ax.plot(lim, lim, color="0.8", lw=1, label="measured = command")
-    ax.plot(fb.index, fb["speed_mps"], "-o", color="k", label="k2 = 0.08")
+    ax.plot(fb.index, fb["speed_mps"], "-o", color="k", label=f"k2 = {K2_PAPER:g}")
     ax.plot(nofb.index, nofb["speed_mps"], "--s", color="0.5", label="k2 = 0")
     ax.set_xlabel("speed command (m/s)")
     ax.set_ylabel("measured speed (m/s), mean over starts that did not fall")
@@ -168,7 +170,13 @@ def main() -> None:
     ap.add_argument("--duration", type=float, default=10.0)
     ap.add_argument("--out", default="runs/reproduce")
     ap.add_argument("--docs", default="docs")
+    ap.add_argument("--schedule", default=None, help="A speed schedule (its [body] is the body) [the bundled one].")
+    ap.add_argument("--engine", default="mjx")
+    ap.add_argument("--k2-feedback", type=float, default=K2_PAPER,
+                    help="The k2 of the feedback arm (figures a, d, e); it must be a value of --k2 [0.08].")
     args = ap.parse_args()
+    global K2_PAPER
+    K2_PAPER = args.k2_feedback
     docs = Path(args.docs)
     docs.mkdir(parents=True, exist_ok=True)
     table = run(args)
