@@ -13,11 +13,9 @@ import shlex
 from collections.abc import Mapping
 from typing import Any
 
-from quadgait.explore_modules import ExploreError, _short
+from quadgait.explore_modules import ExploreError, _defaults, _short, setting
 
-__all__ = ["run_command", "command_parts", "row_args", "run_notes", "ramp_command", "DEFAULT_INTERVAL"]
-
-DEFAULT_INTERVAL = 0.002  # quadgait run records at this interval (it has no option for another)
+__all__ = ["run_command", "command_parts", "row_args", "run_notes", "ramp_command"]
 
 
 def _arg(v: Any) -> str:
@@ -30,17 +28,18 @@ def _settings_args(spec: Mapping[str, Any]) -> list[str]:
     """The run settings every ``quadgait run`` of a set repeats: duration, window, start, time step,
     load signal, swing rule, model and engine (the defaults left out, except duration, window, engine)."""
     args = ["--duration", _arg(spec["duration"]), "--window", _arg(spec["window"])]
-    if spec.get("start", "random") != "random":
+    defaults = _defaults()
+    if setting(spec, "start") != defaults.start:
         args += ["--start", spec["start"]]
     if spec.get("dt") is not None:
         args += ["--dt", _arg(spec["dt"])]
-    if spec.get("load_signal", "foot_normal") != "foot_normal":
+    if setting(spec, "load_signal") != defaults.load_signal:
         args += ["--load-signal", spec["load_signal"]]
-    if spec.get("swing_rule", "flexor_over_extensor") != "flexor_over_extensor":
+    if setting(spec, "swing_rule") != defaults.swing_rule:
         args += ["--swing-rule", spec["swing_rule"]]
     if spec.get("model"):
         args += ["--model", str(spec["model"])]
-    return args + ["--engine", spec.get("engine", "mjx")]
+    return args + ["--engine", setting(spec, "engine")]
 
 
 def _varied_kinds(run: Any) -> list[tuple[str, str]]:
@@ -111,10 +110,11 @@ def run_notes(run: Any) -> list[str]:
     """What the reproducing commands cannot carry, as sentences for the page."""
     notes = []
     spec = run.spec
-    if float(spec.get("interval", DEFAULT_INTERVAL)) != DEFAULT_INTERVAL:
+    interval = _defaults().record_interval  # what quadgait run records at (it has no option for another)
+    if float(setting(spec, "interval")) != interval:
         notes.append(f"this run recorded every {spec['interval']:g} s; quadgait run records every "
-                     f"{DEFAULT_INTERVAL:g} s, so its analysis may differ slightly")
-    if spec.get("engine", "mjx") == "mjx":
+                     f"{interval:g} s, so its analysis may differ slightly")
+    if setting(spec, "engine") == "mjx":
         notes.append("MJX (float32) runs a set alone in another batch shape than the run did: its numbers agree "
                      "to float32 rounding, and a set near a gait boundary may change gait; --engine mujoco runs "
                      "reproduce exactly")
@@ -143,11 +143,10 @@ def ramp_command(run: Any) -> str:
         args += ["--set", f"{name}={_arg(value)}"]
     args += ["--replicates", str(spec["replicates"]), "--seed", str(spec["seed"]),
              "--window-length", _arg(ramp["window"]), "--hop", _arg(ramp["hop"]), "--persist", str(ramp["persist"])]
-    for flag, key, default in (("--start", "start", "random"), ("--load-signal", "load_signal", "foot_normal"),
-                               ("--swing-rule", "swing_rule", "flexor_over_extensor")):
-        if spec.get(key, default) != default:
+    for flag, key in (("--start", "start"), ("--load-signal", "load_signal"), ("--swing-rule", "swing_rule")):
+        if setting(spec, key) != getattr(_defaults(), key):
             args += [flag, spec[key]]
-    args += ["--engine", spec.get("engine", "mjx")]
+    args += ["--engine", setting(spec, "engine")]
     if spec.get("schedule"):
         args += ["--schedule", str(spec["schedule"])]
     if spec.get("model"):

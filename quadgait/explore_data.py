@@ -47,6 +47,7 @@ from quadgait.explore_modules import (
     _read_sweep,
     _short,
     _sweep,
+    setting,
 )
 
 __all__ = ["ExploreError", "Run", "open_run", "payload", "sweep_map", "card_frame", "KINDS"]
@@ -504,7 +505,7 @@ def payload(run: Run) -> dict[str, Any]:
         "colors": dict(plot.GAIT_COLORS), "cpg_color": plot.CPG_COLOR, "mark_color": plot.MARK_COLOR,
         "gait_names": list(_gait().GAIT_NAMES), "legs": list(_gait().LEGS),
         "symbols": {name: info.symbol for name, info in _params().PARAMETER_INFO.items()},
-        "engine": spec.get("engine", "mjx"), "duration": spec.get("duration"), "window": spec.get("window"),
+        "engine": setting(spec, "engine"), "duration": spec.get("duration"), "window": spec.get("window"),
         "n_rows": int(data["rows"]["n"]), "notes": run_notes(run) if run.kind != "ramp" else [],
         "quadgait": run.manifest.get("provenance", {}).get("quadgait"),
     })

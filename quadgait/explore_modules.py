@@ -92,6 +92,25 @@ def _summary():
 
 
 
+def _defaults():
+    """The simulation defaults (``quadgait.config.DEFAULTS``, the one place they are stated; in a layout
+    without it, a default ``SimConfig``)."""
+    try:
+        from quadgait.config import DEFAULTS
+    except ImportError:
+        return _sim().SimConfig()
+    return DEFAULTS
+
+
+_SETTINGS = {"start": "start", "load_signal": "load_signal", "swing_rule": "swing_rule", "engine": "engine",
+             "interval": "record_interval", "dt": "dt"}
+
+
+def setting(spec, key: str):
+    """A run setting from its manifest's spec, the simulation default where the spec does not state it."""
+    return spec[key] if key in spec else getattr(_defaults(), _SETTINGS[key])
+
+
 def _short(column: str) -> str:
     """A parameter's paper symbol (``k2``), any other column as it is."""
     info = _params().PARAMETER_INFO

@@ -14,9 +14,8 @@ from typing import Any
 
 import numpy as np
 
-from quadgait.explore_commands import DEFAULT_INTERVAL
 from quadgait.explore_data import Run, _num, card_frame
-from quadgait.explore_modules import _body, _gait, _params, _render, _sim, _summary
+from quadgait.explore_modules import _body, _gait, _params, _render, _sim, _summary, setting
 
 __all__ = ["representatives", "diagram_targets", "simulate_rows", "diagram", "diagrams", "chunk_mates", "gif_bytes",
            "gifs", "gif_targets"]
@@ -94,9 +93,9 @@ def simulate_rows(run: Run, rows, *, record_qpos: bool = False, record_interval:
               if body_cols else base)
     config = sim.SimConfig(
         duration=float(spec["duration"]), record_window=float(window or spec["window"]),
-        record_interval=float(record_interval or spec.get("interval", DEFAULT_INTERVAL)),
-        start=spec.get("start", "random"), load_signal=spec.get("load_signal", "foot_normal"), dt=spec.get("dt"),
-        engine=spec.get("engine", "mjx"), swing_rule=spec.get("swing_rule", "flexor_over_extensor"),
+        record_interval=float(record_interval or setting(spec, "interval")),
+        start=setting(spec, "start"), load_signal=setting(spec, "load_signal"), dt=spec.get("dt"),
+        engine=setting(spec, "engine"), swing_rule=setting(spec, "swing_rule"),
         record_qpos=record_qpos)
     rollout = sim.simulate(params, seeds=rows["seed"].to_numpy().astype(np.uint32), body=target, config=config)
     return rollout, base, target
@@ -143,7 +142,7 @@ def _chunk(run: Run, n: int) -> int:
 def chunk_mates(run: Run, position: int) -> list[int]:
     """The rows to simulate for one row's diagram: itself on MuJoCo C; on MJX every row of its sweep chunk
     (the same cost as a batch of the chunk's size, and the recorded numbers exactly)."""
-    if run.spec.get("engine", "mjx") != "mjx" or run.kind != "sweep":
+    if setting(run.spec, "engine") != "mjx" or run.kind != "sweep":
         return [int(position)]
     frame = card_frame(run)
     chunk = _chunk(run, 1)
@@ -158,7 +157,7 @@ def _blocks(run: Run, frame, positions: Sequence[int]) -> list[tuple[list[int], 
     that chunk did (its sets, padded with the last one: the recorded numbers exactly); the rest in batches
     of the run's chunk size (one compile)."""
     positions = list(dict.fromkeys(int(p) for p in positions))
-    if run.spec.get("engine", "mjx") != "mjx":
+    if setting(run.spec, "engine") != "mjx":
         return [(positions[i:i + 256], positions[i:i + 256]) for i in range(0, len(positions), 256)]
     chunk = _chunk(run, len(positions))
     key = (frame["set_id"].to_numpy() // chunk if run.kind == "sweep" else frame["generation"].to_numpy())
