@@ -144,7 +144,7 @@ def test_render_refuses_a_bad_suffix(capsys):
 
 
 def test_printed_phases_wrap_around_the_stride():
-    from quadgait.cli import _circular
+    from quadgait.cli.run import _circular
 
     assert _circular(0.998) == 0.0  # lands with LF: printed 0.00, not 1.00
     assert _circular(0.504) == 0.5 and _circular(0.0) == 0.0

@@ -36,4 +36,5 @@ def test_the_layers_contract_is_kept():
     done = subprocess.run(["lint-imports", "--no-cache"], cwd=ROOT, capture_output=True, text=True,
                           env={"PATH": str(pathlib.Path(sys.executable).parent) + ":/usr/bin:/bin"})
     assert done.returncode == 0, done.stdout[-3000:]
-    assert "5 kept, 0 broken" in done.stdout
+    contracts = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["importlinter"]["contracts"]
+    assert f"{len(contracts)} kept, 0 broken" in done.stdout

@@ -12,11 +12,13 @@ import pytest
 
 from quadgait import _choices, bench, body, cli
 from quadgait.analysis import gait
-from quadgait.cli import _cli_values, _fixed_values, _stack, _sweep_spec, main
+from quadgait.cli import main
+from quadgait.cli.common import _cli_values, _fixed_values, _stack
+from quadgait.cli.sweeps import _sweep_spec
 from quadgait.engines import mujoco_c as mujoco_engine
 from quadgait.model import params as P
 
-PACKAGE = Path(cli.__file__).parent
+PACKAGE = Path(cli.__file__).parents[1]
 
 
 # --- leg names ----------------------------------------------------------------------

@@ -195,7 +195,7 @@ def test_unwritable_output_is_refused(capsys, tmp_path):
 def test_sweep_file_gives_the_same_spec_as_flags(tmp_path):
     f = tmp_path / "s.toml"
     f.write_text('duration = 1.0\nwindow = 0.5\nchunk = 2\n[axes]\nk2 = "0:0.08:3"\ns = [1.6, 1.8]\n')
-    from quadgait.cli import _sweep_spec
+    from quadgait.cli.sweeps import _sweep_spec
 
     from_file = _sweep_spec((), (), None, str(f), None, {})
     from_flags = _sweep_spec(("k2=0:0.08:3", "s=1.6,1.8"), (), None, None, None,
@@ -228,7 +228,7 @@ def test_plot_heatmap_command(finished, capsys, tmp_path):
 
 
 def test_bundled_demo_sweep_is_a_few_hundred_sets():
-    from quadgait.cli import _sweep_spec
+    from quadgait.cli.sweeps import _sweep_spec
 
     spec = _sweep_spec((), (), None, str(sw.DEMO_SWEEP), None, {})
     assert 100 <= sw.n_sets(spec) <= 400

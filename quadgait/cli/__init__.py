@@ -1,0 +1,58 @@
+"""The ``quadgait`` command line: parses, calls the library, prints.
+
+Bad input exits with code 2 and one line on stderr (``quadgait: error: ...``), no traceback.
+The verbs live in :mod:`.run`, :mod:`.sweeps` and :mod:`.searches` (and the explorer's in
+:mod:`quadgait.explore_page`); :mod:`.common` holds the group and what they share.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import click
+
+from quadgait.cli import run, searches, sweeps  # noqa: F401  (registers their verbs on the group)
+from quadgait.cli.common import (
+    AGGREGATE_CHOICES,
+    CAMERA_CHOICES,
+    ENGINE_CHOICES,
+    GAIT_SOURCE_CHOICES,
+    LEG_NAMES,
+    LOAD_SIGNAL_CHOICES,
+    METHOD_CHOICES,
+    SAMPLING_CHOICES,
+    START_CHOICES,
+    SWING_RULE_CHOICES,
+    _fail,
+    cli,
+)
+from quadgait.errors import QuadgaitError
+from quadgait.explore_page import explore_command
+
+cli.add_command(explore_command)
+
+__all__ = ["cli", "main", "AGGREGATE_CHOICES", "CAMERA_CHOICES", "ENGINE_CHOICES", "GAIT_SOURCE_CHOICES", "LEG_NAMES",
+           "LOAD_SIGNAL_CHOICES", "METHOD_CHOICES", "SAMPLING_CHOICES", "START_CHOICES", "SWING_RULE_CHOICES"]
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Entry point: run the CLI, turning bad input into one line and exit code 2."""
+    try:
+        cli.main(args=argv, prog_name="quadgait", standalone_mode=False)
+        sys.exit(0)
+    except click.exceptions.Exit as e:
+        sys.exit(e.exit_code)
+    except click.exceptions.Abort:
+        click.echo("quadgait: interrupted", err=True)
+        sys.exit(130)
+    except click.ClickException as e:
+        _fail(e.format_message().replace("\n", " "))
+    except QuadgaitError as e:
+        _fail(str(e).replace("\n", " "))
+    except KeyboardInterrupt:
+        click.echo("quadgait: interrupted", err=True)
+        sys.exit(130)
+
+
+if __name__ == "__main__":
+    main()

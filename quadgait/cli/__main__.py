@@ -1,0 +1,5 @@
+"""``python -m quadgait.cli``: the command line (:func:`quadgait.cli.main`)."""
+
+from quadgait.cli import main
+
+main()

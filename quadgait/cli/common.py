@@ -1,0 +1,227 @@
+"""What every verb of the ``quadgait`` command line shares: the group, the options' choices, the
+merging of fixed values, progress bars, and the checks of a file to write."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Any
+
+import click
+
+from quadgait import _choices
+from quadgait._version import __version__
+from quadgait.config import DEFAULTS, default_window
+from quadgait.errors import QuadgaitError
+
+LEG_NAMES = _choices.LEGS  # = quadgait.body.LEGS, quadgait.analysis.gait.LEGS
+
+
+# The options' choices come from quadgait._choices (light: --help answers without importing JAX), where
+# quadgait.engines.simulate, .cpg, .gait and .sweep take them from.
+ENGINE_CHOICES = tuple(_choices.ENGINES)  # = quadgait.engines.simulate.ENGINES' keys
+
+
+ENGINE_HELP = ("Physics engine: mjx (MuJoCo MJX, JAX float32, fused and vmapped; fastest on a GPU) or mujoco "
+               "(MuJoCo C float64 in parallel threads; faster on a CPU).")
+
+
+SWING_RULE_CHOICES = _choices.SWING_RULES  # = quadgait.model.cpg.SWING_RULES
+
+
+SWING_RULE_HELP = ("Which CPG output picks swing: flexor_over_extensor (y_f > y_e, docs/model.md, reading 3) or "
+                   "flexor_active (y_f > 0).")
+
+
+GAIT_SOURCE_CHOICES = _choices.GAIT_SOURCES  # = quadgait.analysis.gait.GAIT_SOURCES
+
+
+GAIT_SOURCE_HELP = ("Which gait colours the plot: footfall (from the foot contacts) or cpg (the CPG's own stance "
+                    "phases, the neural gait).")
+
+
+LOAD_SIGNAL_CHOICES = tuple(_choices.LOAD_SIGNALS)  # = quadgait.engines.simulate.LOAD_SIGNALS' keys
+
+
+START_CHOICES = _choices.CPG_STARTS  # = quadgait.engines.common.CPG_STARTS
+
+
+SAMPLING_CHOICES = _choices.SAMPLINGS  # = quadgait.workflows.sweep.SAMPLINGS
+
+
+METHOD_CHOICES = _choices.SEARCH_METHODS  # = quadgait.workflows.search.METHODS
+
+
+AGGREGATE_CHOICES = _choices.SEARCH_AGGREGATES
+
+
+CAMERA_CHOICES = _choices.CAMERA_NAMES  # = quadgait.viz.render.CAMERAS' keys
+
+
+def _fail(message: str) -> None:
+    click.echo(f"quadgait: error: {message}", err=True)
+    sys.exit(2)
+
+
+@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(__version__, prog_name="quadgait")
+def cli() -> None:
+    """quadgait: batch gait explorer for the Fukuoka-Habu-Fukui (2015) quadruped."""
+
+
+_Values = tuple[dict[str, float], dict[str, float]]  # (model values by field name, body values)
+
+
+def _stack(*layers: _Values) -> _Values:
+    """Layers of (model, body) values merged, each over the ones before it (a later value wins)."""
+    model: dict[str, float] = {}
+    body: dict[str, float] = {}
+    for layer_model, layer_body in layers:
+        model.update(layer_model)
+        body.update(layer_body)
+    return model, body
+
+
+def _cli_values(assignments: tuple[str, ...], params_file: str | None, *under: _Values) -> _Values:
+    """The fixed values of every command: ``under`` (a sweep file's), then the ``--params`` file, then ``--set``.
+
+    Read (and refused) in that order; model and body values apart, in the order they came.
+    """
+    from quadgait.inputs.paramfile import read_params
+
+    layers = list(under)
+    if params_file is not None:
+        layers.append(read_params(params_file))
+    layers.append(_split_assignments(assignments))
+    return _stack(*layers)
+
+
+def _default_window(duration: float) -> float:
+    """The analysed window when --window is not given (:func:`quadgait.config.default_window`)."""
+    return default_window(duration)
+
+
+def _config(duration: float, window: float | None, **settings: Any):
+    from quadgait.engines.simulate import SimConfig
+
+    if window is None:
+        window = _default_window(duration)
+    return SimConfig(duration=duration, record_window=window, **{k: v for k, v in settings.items() if v is not None})
+
+
+def _float(text: str, what: str) -> float:
+    from quadgait.parsing import number
+
+    return number(text, what)
+
+
+def _pair(text: str, what: str, form: str) -> tuple[float, float]:
+    from quadgait.parsing import span
+
+    return span(text, f"{what} {text!r}", form, ordered=False)
+
+
+def _split_assignments(assignments: tuple[str, ...]) -> tuple[dict[str, float], dict[str, float]]:
+    """``--set`` values split into model parameters (by field name) and body parameters."""
+    from quadgait.body import BODY_PARAMETERS
+    from quadgait.model.params import parse_assignment, parse_value
+
+    model: dict[str, float] = {}
+    body: dict[str, float] = {}
+    for text in assignments:
+        name, sep, value = text.partition("=")
+        if sep and name.strip() in BODY_PARAMETERS:
+            body[name.strip()] = parse_value(name.strip(), value.strip())
+        else:
+            field, v = parse_assignment(text)
+            model[field] = v
+    return model, body
+
+
+def _chunked(run, out: Path, quiet: bool, unit: str, desc: str):
+    """``run(on_start, progress)`` with a progress bar over the sets of a chunked run (sweep or ramp);
+    Ctrl-C says how many chunks are saved and exits 130."""
+    from tqdm import tqdm
+
+    from quadgait.cache import enable_compilation_cache
+    from quadgait.workflows import sweep as sw
+
+    enable_compilation_cache()
+    bar: dict[str, Any] = {}
+
+    def on_start(total: int, done: int) -> None:
+        if done:
+            click.echo(f"resuming: {done} of {total} {unit}s already in {out}", err=True)
+        bar["bar"] = tqdm(total=total, initial=done, unit=unit, disable=quiet, file=sys.stderr,
+                          dynamic_ncols=True, desc=desc)
+
+    try:
+        return run(on_start, lambda n: bar["bar"].update(n))
+    except KeyboardInterrupt:
+        done = len(sw.finished_chunks(out)) if out.exists() else 0
+        click.echo(f"quadgait: interrupted; {done} chunk(s) are saved in {out}: rerun the same command to resume",
+                   err=True)
+        sys.exit(130)
+    finally:
+        if "bar" in bar:
+            bar["bar"].close()
+
+
+def _run_options(what: str):
+    """The options ``search`` and ``atlas`` share: fixed values, the run's settings, the output."""
+    options = [
+        click.option("--set", "assignments", multiple=True, metavar="NAME=VALUE", help="A fixed override. Repeatable."),
+        click.option("--params", "params_file", metavar="FILE.toml",
+                     help="Fixed overrides (and start point) from a file."),
+        click.option("--duration", type=float, default=DEFAULTS.duration, show_default=True),
+        click.option("--window", type=float, default=None, help=f"Final seconds analysed [min({DEFAULTS.record_window:g}, duration/2)]."),
+        click.option("--start", type=click.Choice(START_CHOICES), default=DEFAULTS.start, show_default=True),
+        click.option("--load-signal", type=click.Choice(LOAD_SIGNAL_CHOICES), default=DEFAULTS.load_signal,
+                     show_default=True),
+        click.option("--swing-rule", type=click.Choice(SWING_RULE_CHOICES), default=DEFAULTS.swing_rule,
+                     show_default=True, help=SWING_RULE_HELP),
+        click.option("--model", "model_file", metavar="FILE.xml", default=None),
+        click.option("--engine", type=click.Choice(ENGINE_CHOICES), default=DEFAULTS.engine, show_default=True, help=ENGINE_HELP),
+        click.option("--out", "out_dir", required=True, metavar="DIR", help="Output directory."),
+        click.option("--overwrite", is_flag=True, help=f"Replace a different {what} in --out."),
+        click.option("--quiet", is_flag=True, help="No progress bar."),
+    ]
+
+    def apply(command):
+        for option in reversed(options):
+            command = option(command)
+        return command
+
+    return apply
+
+
+def _fixed_values(assignments, params_file) -> tuple[tuple[tuple[str, float], ...], tuple[tuple[str, float], ...]]:
+    """The fixed model and body values of a search or an atlas (:func:`_cli_values`), sorted."""
+    model_over, body_over = _cli_values(assignments, params_file)
+    return tuple(sorted(model_over.items())), tuple(sorted(body_over.items()))
+
+
+def _schedule_params(speed: float, schedule_file: str | None,
+                     overrides: dict[str, float]) -> tuple[dict[str, float], dict[str, float]]:
+    """The seven speed parameters at ``speed`` with the schedule's [params] (its k2), and its body ([body])."""
+    from quadgait.inputs.schedule import default_schedule, load_schedule
+
+    schedule = load_schedule(schedule_file) if schedule_file else default_schedule()
+    clash = sorted(set(overrides) & set(schedule.values))
+    if clash:
+        raise QuadgaitError(f"{clash[0]} is set by --speed (the speed schedule); do not also --set it")
+    return {**dict(schedule.params), **{k: float(v) for k, v in schedule.params_at(speed).items()}}, dict(schedule.body)
+
+
+def _analysis_row(row: dict[str, Any]) -> dict[str, Any]:
+    out = dict(row)
+    out["speed"] = row.get("speed_mps")
+    return out
+
+
+def _check_writable(path: Path, suffixes: tuple[str, ...] = (".png", ".svg", ".pdf")) -> None:
+    parent = path.parent if str(path.parent) else Path(".")
+    if not parent.exists():
+        raise QuadgaitError(f"cannot write {str(path)!r}: directory {str(parent)!r} does not exist")
+    if path.suffix.lower() not in suffixes:
+        raise QuadgaitError(f"file {str(path)!r} must end in {', '.join(suffixes)}")
