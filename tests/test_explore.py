@@ -1,4 +1,4 @@
-"""quadgait explore (quadgait.explore_page, quadgait.explore_data): the page of a tiny sweep, ramp and atlas.
+"""quadgait explore (quadgait.explorer.page, quadgait.explorer.data): the page of a tiny sweep, ramp and atlas.
 
 The browser tests open the page in Debian's headless Chromium through WebDriver (selenium): the map
 renders with its legend, a hover shows a cell's summary, a click shows the cell's sets with their gait
@@ -22,10 +22,10 @@ from pathlib import Path
 import click
 import pytest
 
-from quadgait import explore_commands as XC
-from quadgait import explore_data as XD
-from quadgait import explore_page as XP
-from quadgait import explore_sim as XS
+from quadgait.explorer import commands as XC
+from quadgait.explorer import data as XD
+from quadgait.explorer import page as XP
+from quadgait.explorer import sim as XS
 
 # 2 x 2 sets of 3 s (the last 1.5 s analysed) on MuJoCo C: one falls, two trot, and one canters (right lead)
 # with its feet while its CPG trots: each kind of cell and mark the map draws.
@@ -139,7 +139,7 @@ def test_help_answers_without_jax_or_pandas():
     import subprocess
     import sys
 
-    code = ("import sys; from quadgait.explore_page import explore_command; "
+    code = ("import sys; from quadgait.explorer.page import explore_command; "
             "explore_command.main(['--help'], standalone_mode=False); "
             "print(sorted(m for m in ('jax', 'pandas', 'plotly', 'mujoco') if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
@@ -323,7 +323,7 @@ def test_ramp_and_atlas_pages(browser, tmp_path):
 
 
 def test_render_puts_a_gif_of_a_set_in_the_page(browser, tiny, table, tmp_path):
-    from quadgait.explore_modules import _render
+    from quadgait.explorer.modules import _render
 
     ok, why = _render().rendering_available()
     if not ok:

@@ -2,7 +2,7 @@
 
 Bad input exits with code 2 and one line on stderr (``quadgait: error: ...``), no traceback.
 The verbs live in :mod:`.run`, :mod:`.sweeps` and :mod:`.searches` (and the explorer's in
-:mod:`quadgait.explore_page`); :mod:`.common` holds the group and what they share.
+:mod:`quadgait.explorer.page`); :mod:`.common` holds the group and what they share.
 """
 
 from __future__ import annotations
@@ -27,7 +27,7 @@ from quadgait.cli.common import (
     cli,
 )
 from quadgait.errors import QuadgaitError
-from quadgait.explore_page import explore_command
+from quadgait.explorer.page import explore_command
 
 cli.add_command(explore_command)
 

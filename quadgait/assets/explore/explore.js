@@ -1,4 +1,4 @@
-// quadgait explore: the page's script. It reads the JSON blocks that quadgait.explore_page writes into
+// quadgait explore: the page's script. It reads the JSON blocks that quadgait.explorer.page writes into
 // the page (qg-data: the map; qg-rows, qg-cards, qg-diagrams, qg-gifs: read on the first click or filter)
 // and draws them with the bundled plotly.js. No network: with --serve it asks its own server only.
 "use strict";

@@ -8,7 +8,7 @@ network: plotly.js comes from the ``plotly`` package and is written into the pag
 
 It stays small and quick for large runs: the map is aggregated per cell and read first; the
 rows, gait diagrams and GIFs sit in JSON blocks the page parses on the first click or filter.
-A gait diagram needs a re-simulation (:func:`quadgait.explore_data.diagrams`), so the page
+A gait diagram needs a re-simulation (:func:`quadgait.explorer.data.diagrams`), so the page
 carries those of at most ``--diagrams`` sets; ``--serve`` serves the page on localhost and
 simulates a clicked set (and renders its GIF) on demand.
 
@@ -29,7 +29,7 @@ from urllib.parse import parse_qs, urlparse
 
 import click
 
-from quadgait.explore_modules import ExploreError, QuadgaitError
+from quadgait.explorer.modules import ExploreError, QuadgaitError
 
 __all__ = ["explore_command", "build_page", "page_html", "write_page", "serve", "default_out", "PAGE_NAME"]
 
@@ -40,7 +40,8 @@ _ASSETS = ("assets", "explore")
 
 def _modules():
     """The explorer's data and simulation modules (numpy, pandas and the simulator load on first use)."""
-    from quadgait import explore_data, explore_sim
+    from quadgait.explorer import data as explore_data
+    from quadgait.explorer import sim as explore_sim
 
     return explore_data, explore_sim
 
@@ -112,7 +113,7 @@ def check_out(path: Path, run_dir: Path | None = None) -> Path:
 
 def write_page(path: str | Path, html: str) -> Path:
     """Write the page atomically: a hidden temporary file beside it, then renamed over it."""
-    from quadgait.explore_modules import _sweep
+    from quadgait.explorer.modules import _sweep
 
     path = Path(path)
     _sweep().write_atomic(path, lambda p: p.write_text(html, encoding="utf-8"))
@@ -124,7 +125,7 @@ def build_page(run_dir: str | Path, *, diagrams: int = 256, render: int = 0,
                warn: Callable[[str], None] | None = None) -> tuple[Any, dict[str, Any], dict[str, Any]]:
     """Read a run and compute everything its page carries.
 
-    Returns ``(run, data, blocks)``: the :class:`~quadgait.explore_data.Run`, the page's data and its
+    Returns ``(run, data, blocks)``: the :class:`~quadgait.explorer.data.Run`, the page's data and its
     lazily read blocks (``rows``, ``cards``, ``diagrams``, ``gifs``) for :func:`page_html`.
     ``diagrams``: how many sets' gait diagrams to compute (every set of a run at most that large,
     else one representative per map cell); ``render``: GIFs of that many of them (one per gait

@@ -1,10 +1,9 @@
-"""The quadgait modules the explorer pages read, each behind one function (they may move into subpackages),
-and the explorer's error.
+"""The quadgait modules the explorer pages read, each behind one function, and the explorer's error.
 
-Every quadgait import of :mod:`quadgait.explore_data`, :mod:`quadgait.explore_commands`,
-:mod:`quadgait.explore_sim` and :mod:`quadgait.explore_page` goes through these functions: imported when
-first used (``quadgait explore --help`` loads none of them), by the names ``from quadgait import ...``
-resolves in every layout of the package.
+Every quadgait import of :mod:`quadgait.explorer.data`, :mod:`quadgait.explorer.commands`,
+:mod:`quadgait.explorer.sim` and :mod:`quadgait.explorer.page` goes through these functions: imported when
+first used (``quadgait explore --help`` loads none of them), by their layered module paths (docs/api.md,
+Modules).
 """
 
 from __future__ import annotations
@@ -20,7 +19,7 @@ class ExploreError(QuadgaitError):
 
 
 def _sweep():
-    from quadgait import sweep
+    from quadgait.workflows import sweep
 
     return sweep
 
@@ -32,43 +31,43 @@ def _read_sweep(path):
 
 
 def _atlas():
-    from quadgait import atlas
+    from quadgait.workflows import atlas
 
     return atlas
 
 
 def _ramp():
-    from quadgait import ramp
+    from quadgait.workflows import ramp
 
     return ramp
 
 
 def _heatmap():
-    from quadgait import heatmap
+    from quadgait.viz import heatmap
 
     return heatmap
 
 
 def _plot():
-    from quadgait import plot
+    from quadgait.viz import plot
 
     return plot
 
 
 def _gait():
-    from quadgait import gait
+    from quadgait.analysis import gait
 
     return gait
 
 
 def _sim():
-    from quadgait import sim
+    from quadgait.engines import simulate as sim
 
     return sim
 
 
 def _params():
-    from quadgait import params
+    from quadgait.model import params
 
     return params
 
@@ -80,13 +79,13 @@ def _body():
 
 
 def _render():
-    from quadgait import render
+    from quadgait.viz import render
 
     return render
 
 
 def _summary():
-    from quadgait import summary
+    from quadgait.analysis import summary
 
     return summary
 

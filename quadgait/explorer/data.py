@@ -16,11 +16,11 @@ A *run* is a directory that a sweep, a ramp or an atlas wrote (:func:`open_run` 
   windows), each with the map cell it belongs to, kept apart from the map so that the page
   opens on the map alone and reads the rows on the first click or filter.
 - the **cards**: the sets a click shows, each with the exact ``quadgait run`` command that
-  reproduces it (:mod:`quadgait.explore_commands`), or for a ramp the ``quadgait ramp`` command
+  reproduces it (:mod:`quadgait.explorer.commands`), or for a ramp the ``quadgait ramp`` command
   of the run.
 
 Gait diagrams need each set's footfalls and CPG stance over time, which no table stores:
-:mod:`quadgait.explore_sim` re-simulates sets for them.
+:mod:`quadgait.explorer.sim` re-simulates sets for them.
 """
 
 from __future__ import annotations
@@ -34,8 +34,8 @@ from typing import Any
 
 import numpy as np
 
-from quadgait.explore_commands import command_parts, ramp_command, row_args, run_notes
-from quadgait.explore_modules import (
+from quadgait.explorer.commands import command_parts, ramp_command, row_args, run_notes
+from quadgait.explorer.modules import (
     ExploreError,
     _atlas,
     _body,

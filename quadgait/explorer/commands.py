@@ -13,7 +13,7 @@ import shlex
 from collections.abc import Mapping
 from typing import Any
 
-from quadgait.explore_modules import ExploreError, _defaults, _short, setting
+from quadgait.explorer.modules import ExploreError, _defaults, _short, setting
 
 __all__ = ["run_command", "command_parts", "row_args", "run_notes", "ramp_command"]
 
