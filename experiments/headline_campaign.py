@@ -228,10 +228,20 @@ def confirm(args) -> None:
               f"best {table['score'].min():.3f}", flush=True)
 
 
+def _state(out: Path) -> dict:
+    """The screen's state; one pickled before the layered layout (quadgait 0.4's quadgait.search) reads too."""
+    import sys
+
+    from quadgait.workflows import search
+
+    sys.modules.setdefault("quadgait.search", search)  # the CMA-ES randn class's old module path
+    return pickle.loads((out / "screen" / "state.pkl").read_bytes())
+
+
 def report(args) -> None:
     out = Path(args.out)
     cand = screened(out)
-    state = pickle.loads((out / "screen" / "state.pkl").read_bytes())
+    state = _state(out)
     print(f"screen: {state['round']} rounds, {state['runs']} runs of 8 s, {state['wall_s'] / 60:.1f} min")
     cols = list(hl.CONSTRAINTS)
     for name, table in (("screen", cand), ("confirm", pd.read_parquet(out / "confirm.parquet")
@@ -244,6 +254,28 @@ def report(args) -> None:
         print(best[["score", "met", *cols]].round(3).to_string())
         front = _front(table[cols].to_numpy())
         print(f"non-dominated constraint vectors: {len(front)}")
+        if args.export:
+            keep = ["score", "met", *cols, *(c + "_met" for c in cols), "gaits_K", "gaits_control", "speed_K", "island"]
+            keep += ["screen_round"] if "screen_round" in table else ["round"]
+            rows = table.sort_values("score")[keep + hc_names()]
+            for c in ("gaits_K", "gaits_control"):
+                rows[c] = rows[c].map(lambda v: " ".join(v))
+            rows["speed_K"] = rows["speed_K"].map(lambda v: " ".join(f"{x:.2f}" for x in v))
+            rows.head(args.top).to_csv(Path(args.export) / f"headline_{name}.csv", index=False, float_format="%.4g")
+    if args.export:
+        confirm_runs = sum(len(pd.read_parquet(f, columns=["candidate"])) for f in out.glob("confirm-runs-*.parquet"))
+        summary = {"screen": {"rounds": state["round"], "runs": state["runs"], "run_s": 8.0, "wall_min": round(state["wall_s"] / 60, 1),
+                              "candidates": len(cand), "passes": int(cand["passes"].sum()),
+                              "share_met": {c: round(float(cand[c + "_met"].mean()), 3) for c in cols}},
+                   "confirm": {"candidates": int(len(pd.read_parquet(out / "confirm.parquet"))), "runs": confirm_runs,
+                               "run_s": 12.0},
+                   "settings": json.loads((out / "screen" / "settings.json").read_text())}
+        (Path(args.export) / "headline_campaign.json").write_text(json.dumps(summary, indent=1))
+        print(f"exported to {args.export}")
+
+
+def hc_names() -> list[str]:
+    return list(NAMES)
 
 
 def _front(values: np.ndarray) -> np.ndarray:
@@ -270,6 +302,8 @@ def main() -> None:
     ap.add_argument("--confirm-batch", type=int, default=6)
     ap.add_argument("--report", action="store_true", help="Only print the screen's and confirmation's figures.")
     ap.add_argument("--top", type=int, default=12)
+    ap.add_argument("--export", default=None, metavar="DIR",
+                    help="With --report: write headline_screen.csv, headline_confirm.csv and headline_campaign.json here.")
     args = ap.parse_args()
     if args.report:
         report(args)
