@@ -163,6 +163,7 @@ def fig_speed_vs_command(fb: pd.DataFrame, nofb: pd.DataFrame, docs: Path) -> No
 
 
 def main() -> None:
+    global K2_PAPER
     ap = argparse.ArgumentParser()
     ap.add_argument("--speeds", default="0.3:2.5:12")
     ap.add_argument("--k2", default="0:0.16:9")
@@ -175,7 +176,6 @@ def main() -> None:
     ap.add_argument("--k2-feedback", type=float, default=K2_PAPER,
                     help="The k2 of the feedback arm (figures a, d, e); it must be a value of --k2 [0.08].")
     args = ap.parse_args()
-    global K2_PAPER
     K2_PAPER = args.k2_feedback
     docs = Path(args.docs)
     docs.mkdir(parents=True, exist_ok=True)
