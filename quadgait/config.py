@@ -13,7 +13,13 @@ import math
 from typing import Any
 
 from quadgait import _choices
-from quadgait._choices import CPG_INTEGRATORS, CPG_STARTS, ENGINES, LOAD_SIGNALS, SWING_RULES
+from quadgait._choices import (
+    CPG_INTEGRATORS,
+    CPG_STARTS,
+    ENGINES,
+    LOAD_SIGNALS,
+    SWING_RULES,
+)
 from quadgait.errors import ConfigError
 
 __all__ = ["SimConfig", "DEFAULTS", "default_window"]

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 import tomli_w
 
+from quadgait.body import default_body
 from quadgait.errors import ParameterError
 from quadgait.inputs.schedule import (
     DIRECTIONS,
@@ -85,7 +86,7 @@ def test_speed_is_a_sweep_axis():
         sw.validate_spec(sw.SweepSpec(axes=spec.axes, overrides=(("descending_drive", 1.8),)))
     with pytest.raises(ParameterError, match="outside the schedule's range"):
         sw.check_design(sw.SweepSpec(axes=(sw.parse_axis("speed=0.1,9.0"),)), sw.design(
-            sw.SweepSpec(axes=(sw.parse_axis("speed=0.1,9.0"),))), sw.default_body())
+            sw.SweepSpec(axes=(sw.parse_axis("speed=0.1,9.0"),))), default_body())
 
 
 def test_a_knot_may_depart_from_named_directions_only(tmp_path):

@@ -11,6 +11,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from quadgait.body import default_body
 from quadgait.cli import main
 from quadgait.workflows import sweep as sw
 
@@ -127,7 +128,7 @@ def test_a_different_sweep_on_the_same_output_is_refused(tmp_path):
 
 
 def test_chunk_size_is_part_of_the_sweep_identity(tmp_path):
-    body = sw.default_body()
+    body = default_body()
     assert _spec(chunk=2).digest(body) != _spec(chunk=4).digest(body)
     assert _spec(chunk=None).resolved().chunk == 8
 
@@ -200,7 +201,7 @@ def test_sweep_file_gives_the_same_spec_as_flags(tmp_path):
     from_file = _sweep_spec((), (), None, str(f), None, {})
     from_flags = _sweep_spec(("k2=0:0.08:3", "s=1.6,1.8"), (), None, None, None,
                              {"duration": 1.0, "window": 0.5, "chunk": 2})
-    body = sw.default_body()
+    body = default_body()
     assert from_file.digest(body) == from_flags.digest(body)
     f.write_text("bogus = 1\n")
     with pytest.raises(sw.SweepError, match="unknown setting 'bogus'"):

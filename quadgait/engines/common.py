@@ -29,8 +29,8 @@ import numpy as np
 
 from quadgait import cache
 from quadgait._choices import ENGINES, LOAD_SIGNALS
-from quadgait.config import SimConfig
 from quadgait.body import Body, variant_model
+from quadgait.config import SimConfig
 from quadgait.errors import ParameterError
 from quadgait.model import cpg
 from quadgait.model.params import Params, batch_size

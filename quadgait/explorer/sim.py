@@ -15,7 +15,15 @@ from typing import Any
 import numpy as np
 
 from quadgait.explorer.data import Run, _num, card_frame
-from quadgait.explorer.modules import _body, _gait, _params, _render, _sim, _summary, setting
+from quadgait.explorer.modules import (
+    _body,
+    _gait,
+    _params,
+    _render,
+    _sim,
+    _summary,
+    setting,
+)
 
 __all__ = ["representatives", "diagram_targets", "simulate_rows", "diagram", "diagrams", "chunk_mates", "gif_bytes",
            "gifs", "gif_targets"]
