@@ -209,7 +209,7 @@ def confirm(args) -> None:
     headline = hl.Headline(commands=args.commands, starts=args.confirm_starts)
     seeds = np.random.SeedSequence([args.seed, 10**6]).generate_state(headline.starts).astype(np.int64)
     rows = [done] if len(done) else []
-    start = len(done) // 1
+    start = len(done)  # candidates confirmed before a stop
     for i in range(start, len(cand), args.confirm_batch):
         part = cand.iloc[i:i + args.confirm_batch]
         t0 = time.perf_counter()

@@ -342,22 +342,17 @@ def run_atlas(
         write_atomic(out / "elites.parquet", lambda p: elites.to_parquet(p, index=False))
         row = {"generation": generation, "cells": len(elites),
                "gaits": int(elites["gait"].nunique()) if len(elites) else 0}
-        return {**state, "scheduler": scheduler, "evaluations": evaluations}, row
+        return {**state, "scheduler": scheduler, "evaluations": evaluations, "runs": state["runs"] + len(runs)}, row
 
-    fresh = lambda: {"scheduler": _new_scheduler(spec, x0), "evaluations": []}  # noqa: E731
+    fresh = lambda: {"scheduler": _new_scheduler(spec, x0), "evaluations": [], "runs": 0}  # noqa: E731
     state, ran, wall = run_generations(out / "state.pkl", spec.generations, fresh, step, on_generation)
-    evaluations, generation = state["evaluations"], state["generation"]
+    generation = state["generation"]
     elites = read_elites(out) if (out / "elites.parquet").exists() else pd.DataFrame()
     if len(elites):
         coverage_plot(elites, spec, out / "coverage.png")
     grid = spec.grid()
-    per_candidate = spec.seeds
-    if spec.objective in CANDIDATE_OBJECTIVES:
-        from quadgait.workflows.headline import Headline
-
-        per_candidate = Headline(starts=spec.seeds).runs_per_candidate()
     return AtlasReport(out=out, generations_run=ran, generations_done=generation, cells_filled=len(elites),
-                       cells_total=int(np.prod(grid["cells"])), runs_evaluated=len(evaluations) * per_candidate,
+                       cells_total=int(np.prod(grid["cells"])), runs_evaluated=state["runs"],
                        wall_s=wall,
                        gaits=elites["gait"].value_counts().to_dict() if len(elites) else {})
 

@@ -280,9 +280,8 @@ def constraints(runs, headline: Headline = Headline()):
         row["met"] = int(sum(row[f"{n}_met"] for n in CONSTRAINTS))
         row["commands"] = [float(v) for v in cmds]
         row["gaits_K"], row["gaits_control"] = modal_k, modal_c
-        row["speed_K"] = [float(np.nanmean(k["speed_mps"].to_numpy(float)[np.isclose(k["speed_command"], v)]))
-                          if np.any(np.isfinite(k["speed_mps"].to_numpy(float)[np.isclose(k["speed_command"], v)]))
-                          else math.nan for v in cmds]
+        at = [speed_k[np.isclose(k["speed_command"].to_numpy(float), v)] for v in cmds]
+        row["speed_K"] = [float(np.nanmean(s)) if np.any(np.isfinite(s)) else math.nan for s in at]
         out.append(row)
     return pd.DataFrame(out)
 
