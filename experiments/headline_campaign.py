@@ -23,6 +23,12 @@ Stages, all resumable (rerun the same command after any stop):
    candidate's constraint vector in ``<out>/screen/candidates-<round>.parquet``.
 2. **confirm**: the ``--confirm`` best distinct candidates of the screen again with 12 s runs (the
    last 8 s analysed) from ``--confirm-starts`` new starts: ``<out>/confirm.parquet``.
+3. **refine** (``--refine-rounds R``): one CMA-ES run from the best confirmed candidate with a small
+   step (``--refine-sigma``), every candidate on 12 s runs from ``--refine-starts`` starts drawn
+   anew each generation (so that a candidate is rewarded for a fast end that holds over starts,
+   not for the starts it met): ``<out>/refine/``. Then the ``--refine-confirm`` best distinct
+   refined candidates from ``--refine-confirm-starts`` further new starts:
+   ``<out>/refine/confirm.parquet``.
 
 ``python experiments/headline_campaign.py --out runs/headline --rounds 56`` then
 ``python experiments/headline_campaign.py --out runs/headline --report`` prints the front.
@@ -153,7 +159,7 @@ def screen(args) -> None:
                 "commands": args.commands, "starts": args.screen_starts, "duration": 8.0, "window": 4.0,
                 "body": BODY, "k2": K2_RANGE, "ends": ENDS, "knots": [*SLOW_KNOTS, *FAST_KNOTS]}
     if state_path.exists():
-        state = pickle.loads(state_path.read_bytes())
+        state = _state(out.parent)
         if state["settings"] != json.loads(json.dumps(settings)):
             raise SystemExit(f"{out} holds a screen with other settings; use another --out")
     else:
@@ -228,6 +234,85 @@ def confirm(args) -> None:
               f"best {table['score'].min():.3f}", flush=True)
 
 
+def refine(args) -> None:
+    import cma
+
+    from quadgait.workflows.search import _Randn
+
+    out = Path(args.out) / "refine"
+    out.mkdir(parents=True, exist_ok=True)
+    headline = hl.Headline(commands=args.commands, starts=args.refine_starts)
+    state_path = out / "state.pkl"
+    settings = {"population": args.refine_population, "sigma": args.refine_sigma, "seed": args.seed,
+                "commands": args.commands, "starts": args.refine_starts, "duration": 12.0, "window": 8.0,
+                "body": BODY, "k2": K2_RANGE, "ends": ENDS, "knots": [*SLOW_KNOTS, *FAST_KNOTS]}
+    if state_path.exists():
+        state = pickle.loads(state_path.read_bytes())
+        if state["settings"] != json.loads(json.dumps(settings)):
+            raise SystemExit(f"{out} holds a refinement with other settings; use another --out")
+    else:
+        best = pd.read_parquet(Path(args.out) / "confirm.parquet").sort_values("score").iloc[0]
+        x0 = best[NAMES].to_numpy(float)
+        es = cma.CMAEvolutionStrategy(list(x0), args.refine_sigma,
+                                      {"bounds": [0, 1], "popsize": args.refine_population,
+                                       "randn": _Randn(args.seed + 100), "seed": args.seed + 101, "verbose": -9})
+        es.inject([x0], force=True)
+        state = {"settings": json.loads(json.dumps(settings)), "es": es, "round": 0, "runs": 0, "wall_s": 0.0,
+                 "from": {"screen_round": int(best["screen_round"]), "island": best["island"]}}
+        _atomic(out / "settings.json", lambda p: p.write_text(json.dumps(settings, indent=1)))
+    while state["round"] < args.refine_rounds:
+        g = state["round"]
+        t0 = time.perf_counter()
+        unit = np.clip(np.asarray(state["es"].ask()), 0, 1)
+        seeds = np.random.SeedSequence([args.seed, 2 * 10**6, g]).generate_state(headline.starts).astype(np.int64)
+        runs, cons = run_candidates(unit, headline, seeds, 12.0, 8.0)
+        state["es"].tell(list(unit), list(cons["score"].to_numpy()))
+        cons.insert(0, "round", g)
+        for j, n in enumerate(NAMES):
+            cons[n] = unit[:, j]
+        runs.insert(0, "round", g)
+        wall = time.perf_counter() - t0
+        _atomic(out / f"runs-{g:04d}.parquet", lambda p: runs.to_parquet(p, index=False))
+        _atomic(out / f"candidates-{g:04d}.parquet", lambda p: cons.to_parquet(p, index=False))
+        state = {**state, "round": g + 1, "runs": state["runs"] + len(runs), "wall_s": state["wall_s"] + wall}
+        _atomic(state_path, lambda p: p.write_bytes(pickle.dumps(state)))
+        print(f"refine {g}: {len(runs)} runs of 12 s in {wall:.0f} s (total {state['runs']} runs, "
+              f"{state['wall_s'] / 60:.1f} min); best {cons['score'].min():.3f}, median {cons['score'].median():.3f}, "
+              f"passes {int(cons['passes'].sum())}/{len(cons)}", flush=True)
+    refine_confirm(args)
+
+
+def refine_confirm(args) -> None:
+    out = Path(args.out) / "refine"
+    files = sorted(out.glob("candidates-*.parquet"))
+    if not files or not args.refine_confirm:
+        return
+    path = out / "confirm.parquet"
+    done = pd.read_parquet(path) if path.exists() else pd.DataFrame()
+    cand = pd.concat([pd.read_parquet(f) for f in files], ignore_index=True)
+    cand = cand.sort_values(["score", "round"], ascending=[True, False]).drop_duplicates(subset=NAMES)
+    cand = cand.head(args.refine_confirm).reset_index(drop=True)
+    headline = hl.Headline(commands=args.commands, starts=args.refine_confirm_starts)
+    seeds = np.random.SeedSequence([args.seed, 3 * 10**6]).generate_state(headline.starts).astype(np.int64)
+    rows = [done] if len(done) else []
+    for i in range(len(done), len(cand), args.confirm_batch):
+        part = cand.iloc[i:i + args.confirm_batch]
+        t0 = time.perf_counter()
+        runs, cons = run_candidates(part[NAMES].to_numpy(), headline, seeds, 12.0, 8.0)
+        cons.insert(0, "refine_round", part["round"].to_numpy())
+        cons.insert(1, "refine_score", part["score"].to_numpy())
+        for n in NAMES:
+            cons[n] = part[n].to_numpy()
+        runs.insert(0, "confirm_index", i + runs["candidate"].to_numpy())
+        _atomic(out / f"confirm-runs-{i:04d}.parquet", lambda p: runs.to_parquet(p, index=False))
+        rows.append(cons)
+        table = pd.concat(rows, ignore_index=True)
+        _atomic(path, lambda p: table.to_parquet(p, index=False))
+        print(f"refine confirm {i + len(part)}/{len(cand)}: {len(runs)} runs of 12 s in "
+              f"{time.perf_counter() - t0:.0f} s; best {table['score'].min():.3f}, "
+              f"passes {int(table['passes'].sum())}/{len(table)}", flush=True)
+
+
 def _state(out: Path) -> dict:
     """The screen's state; one pickled before the layered layout (quadgait 0.4's quadgait.search) reads too."""
     import sys
@@ -300,6 +385,12 @@ def main() -> None:
     ap.add_argument("--confirm", type=int, default=30, help="Best distinct screened candidates to confirm.")
     ap.add_argument("--confirm-starts", type=int, default=4)
     ap.add_argument("--confirm-batch", type=int, default=6)
+    ap.add_argument("--refine-rounds", type=int, default=0, help="Refinement generations (0: no refinement).")
+    ap.add_argument("--refine-population", type=int, default=12)
+    ap.add_argument("--refine-sigma", type=float, default=0.04)
+    ap.add_argument("--refine-starts", type=int, default=4)
+    ap.add_argument("--refine-confirm", type=int, default=10, help="Best distinct refined candidates to confirm.")
+    ap.add_argument("--refine-confirm-starts", type=int, default=8)
     ap.add_argument("--report", action="store_true", help="Only print the screen's and confirmation's figures.")
     ap.add_argument("--top", type=int, default=12)
     ap.add_argument("--export", default=None, metavar="DIR",
@@ -310,6 +401,8 @@ def main() -> None:
         return
     screen(args)
     confirm(args)
+    if args.refine_rounds:
+        refine(args)
     report(args)
 
 
