@@ -16,7 +16,7 @@ from __future__ import annotations
 from importlib import resources
 from pathlib import Path
 
-__all__ = ["asset", "bundled", "find"]
+__all__ = ["asset", "bundled", "find", "bundled_like"]
 
 
 def asset(*parts: str) -> Path:
@@ -40,3 +40,16 @@ def find(path: str | Path) -> Path:
         return p
     inside = asset(*p.parts)
     return inside if inside.is_file() else p
+
+
+def bundled_like(path: str | Path) -> list[str]:
+    """The bundled files a missing relative ``path`` may have meant: those of its folder with its suffix
+    (e.g. ``gaits/*.toml`` for ``gaits/nope.toml``), as relative names; [] for an absolute path."""
+    p = Path(path)
+    if p.is_absolute() or not p.suffix:
+        return []
+    sub = str(p.parent) if str(p.parent) != "." else ""
+    folder = asset(sub) if sub else asset()
+    if not folder.is_dir():
+        return []
+    return [str(Path(sub) / f.name) if sub else f.name for f in bundled(sub, "*" + p.suffix)]

@@ -90,3 +90,38 @@ def test_bad_atlas_input_is_one_line_and_writes_nothing(capsys, tmp_path, argv, 
 def test_family_drops_the_lead():
     assert A.without_lead("canter_left") == "canter" and A.without_lead("gallop_transverse_right") == "gallop_transverse"
     assert A.without_lead("trot") == "trot" and A.without_lead("walk_lateral") == "walk_lateral"
+
+
+def _luminance(rgba):
+    """WCAG 2 relative luminance of an sRGB colour."""
+    from matplotlib.colors import to_rgba
+
+    c = np.asarray(to_rgba(rgba)[:3])
+    c = np.where(c <= 0.03928, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+    return float(0.2126 * c[0] + 0.7152 * c[1] + 0.0722 * c[2])
+
+
+def test_coverage_numbers_contrast_with_their_cells(tmp_path):
+    """Each count is legible on its cell (WCAG contrast >= 4.5): dark on the light (yellow) cells, light on dark."""
+    from matplotlib.collections import QuadMesh
+
+    spec = A.AtlasSpec(vary=(se.parse_vary("k2=0:0.2"),), speed_cells=6)
+    rows = [{"gait": g, "speed_cell": k, "quality": q}
+            for g, base in (("trot", 0.0), ("walk_lateral", -4.0), ("canter_left", -8.0))
+            for k, q in enumerate(np.linspace(base - 4.0, base, 6))]
+    rows += [{"gait": "trot", "speed_cell": 5, "quality": -1.0}]  # two cells of one gait at one speed
+    fig = A.coverage_plot(pd.DataFrame(rows), spec, tmp_path / "coverage.png")
+    assert (tmp_path / "coverage.png").read_bytes()[:4] == b"\x89PNG"
+    ax = fig.axes[0]
+    mesh = next(c for c in ax.collections if isinstance(c, QuadMesh))
+    coords = mesh.get_coordinates()
+    xe, ye = coords[0, :, 0], coords[:, 0, 1]
+    faces = mesh.to_rgba(mesh.get_array()).reshape(len(ye) - 1, len(xe) - 1, 4)
+    assert sorted(t.get_text() for t in ax.texts) == ["1"] * 17 + ["2"]
+    lightest = max(_luminance(f) for f in faces.reshape(-1, 4))
+    assert lightest > 0.6  # a yellow cell is there
+    for t in ax.texts:
+        x, y = t.get_position()
+        face = faces[np.searchsorted(ye, y) - 1, np.searchsorted(xe, x) - 1]
+        la, lb = sorted((_luminance(t.get_color()), _luminance(face)), reverse=True)
+        assert (la + 0.05) / (lb + 0.05) >= 4.5, (t.get_text(), t.get_color(), face)

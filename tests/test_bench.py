@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from quadgait import bench
+from quadgait.bench.loops import Physics
 from quadgait.body import default_body
 from quadgait.engines import mujoco_c as mujoco_engine
 from quadgait.model import control
@@ -43,7 +44,7 @@ def test_the_engine_s_touch_sensors_carry_the_weight_when_standing():
         d.ctrl[body.hip_actuator] = control.hip_torque(p, stance, d.qpos[body.hip_qpos], d.qvel[body.hip_dof])
         d.ctrl[body.knee_actuator] = control.knee_force(p, stance, d.qpos[body.knee_qpos], d.qvel[body.knee_dof])
         mujoco.mj_step(m, d)
-    loads = d.sensordata[mujoco_engine._sensor_columns(body)[0]]
+    loads = d.sensordata[mujoco_engine.sensor_columns(body)[0]]
     assert np.all(loads > 0)
     assert math.isclose(loads.sum(), body.total_mass * 9.81, rel_tol=0.05)
     normal = np.zeros(4)
@@ -66,8 +67,8 @@ def test_numpy_controller_walks_in_mujoco_c():
 def test_physics_baselines_get_the_rollout_s_solver_settings():
     body = default_body()
     config = bench.bench_config(20)
-    assert float(bench._Physics(body, config, 2, 20).model.opt.tolerance) == pytest.approx(body.mj_model.opt.tolerance)
-    full = bench._Physics(body, dataclasses.replace(config, solver_tolerance=0.0, solver_iterations=3), 2, 20)
+    assert float(Physics(body, config, 2, 20).model.opt.tolerance) == pytest.approx(body.mj_model.opt.tolerance)
+    full = Physics(body, dataclasses.replace(config, solver_tolerance=0.0, solver_iterations=3), 2, 20)
     assert float(full.model.opt.tolerance) == 0.0 and full.model.opt.iterations == 3
 
 

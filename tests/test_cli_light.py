@@ -103,8 +103,8 @@ def test_device_count_is_set_whether_jax_comes_first_or_not():
 
 
 def test_the_cli_choices_are_the_modules_constants():
-    from quadgait import bench
     from quadgait.analysis import gait
+    from quadgait.bench import settings as bench
     from quadgait.engines import common as sim
     from quadgait.model import cpg
     from quadgait.viz import heatmap, render

@@ -33,3 +33,26 @@ def test_no_page_cites_the_design_notes():
     """The project's docs state its readings (docs/model.md); DESIGN.md is not part of it."""
     for path in [*PAGES, *sorted((ROOT / "quadgait").rglob("*.py"))]:
         assert "DESIGN.md" not in path.read_text(), path
+
+
+def _readme_demo_counts() -> dict[str, int]:
+    text = " ".join((ROOT / "README.md").read_text().split())
+    quoted = text.split("On MuJoCo C: ", 1)[1].split(" (a test", 1)[0]
+    return {name: int(n) for name, n in re.findall(r"(\w+) (\d+)", quoted)}
+
+
+def test_the_readme_demo_counts_are_a_fresh_runs(tmp_path, capsys):
+    """The demo's gait counts the README quotes are what `quadgait demo --engine mujoco` prints now
+    (MuJoCo C: deterministic on one machine), and what experiments/readme_numbers.py recorded."""
+    import json
+
+    from quadgait.cli import main
+
+    with pytest.raises(SystemExit) as stop:
+        main(["demo", "--engine", "mujoco", "--out", str(tmp_path / "demo"), "--quiet"])
+    assert stop.value.code in (0, None)
+    line = next(ln for ln in capsys.readouterr().out.splitlines() if ln.startswith("gaits: "))
+    fresh = {name: int(n) for name, n in re.findall(r"(\w+) (\d+)", line[len("gaits: "):])}
+    assert _readme_demo_counts() == fresh
+    recorded = json.loads((ROOT / "docs" / "readme_numbers.json").read_text())
+    assert recorded["demo_mujoco"]["counts"] == fresh

@@ -20,18 +20,38 @@ def test_the_gallery_is_there():
 
 
 @pytest.mark.parametrize("path", GALLERY, ids=[p.stem for p in GALLERY])
-def test_a_gallery_file_loads_and_runs_3_s_without_falling(path):
-    model, body_values = read_params(path)
+def test_quadgait_run_with_only_the_gallery_file_shows_its_gait(path, capsys):
+    """``quadgait run --params gaits/<g>.toml`` with no other option applies the file's [meta] (seed,
+    engine, duration, window) and shows gait <g>; the printout names the body and where each setting came from."""
+    import json
+
+    from quadgait.cli import main
+
     meta = tomllib.loads(path.read_text())["meta"]
     assert meta["gait"] == path.stem and path.stem in GAIT_NAMES
-    assert isinstance(meta["seed"], int) and meta["engine"] == "mujoco"
-    base = B.default_body()
-    body = B.variants([body_values], base) if body_values else base
-    params = P.from_mapping(model, P.TABLE1)
-    r = simulate(params, seeds=meta["seed"], body=body,
-                 config=SimConfig(duration=3.0, record_window=1.0, engine="mujoco"))
-    assert not r.fell[0] and not r.diverged[0]
-    assert np.isfinite(r.speed()[0]) and r.speed()[0] > 0.2
+    with pytest.raises(SystemExit) as stop:
+        main(["run", "--params", f"gaits/{path.name}", "--json"])
+    assert stop.value.code in (0, None)
+    row = json.loads(capsys.readouterr().out)
+    assert row["gait"] == path.stem
+    assert row["seed"] == meta["seed"] and row["provenance"]["settings"]["engine"] == meta["engine"]
+    assert row["settings_from"]["seed"] == f"gaits/{path.name} [meta]"
+    assert row["body"].startswith("the bundled body with ")
+
+
+def test_the_command_line_overrides_a_files_meta(capsys):
+    """--seed and --duration given on the command line win over [meta]; the others still come from it."""
+    import json
+
+    from quadgait.cli import main
+
+    with pytest.raises(SystemExit):
+        main(["run", "--params", "gaits/trot.toml", "--seed", "5", "--duration", "3", "--json"])
+    row = json.loads(capsys.readouterr().out)
+    assert row["seed"] == 5 and row["settings_from"]["seed"] == "command line"
+    assert row["settings_from"]["duration"] == "command line" and row["settings_from"]["engine"] == "gaits/trot.toml [meta]"
+    assert row["settings_from"]["start"] == "default"
+    assert row["settings_from"]["window"] == "default"  # the file's 8 s window does not fit in 3 s
 
 
 def test_the_gallop_schedule_is_on_the_gallery_body_and_its_knots_run():

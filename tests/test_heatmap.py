@@ -77,6 +77,17 @@ def assert_colour(ax, x, y, gait):
     assert cell_rgba(ax, x, y) == pytest.approx(to_rgba(GAIT_COLORS[gait])), (x, y, gait)
 
 
+def _texts(ax):
+    return {(round(t.get_position()[0], 6), round(t.get_position()[1], 6)): t.get_text() for t in ax.texts}
+
+
+def contrast(a, b):
+    """The WCAG 2 contrast ratio of two colours."""
+    c = np.asarray([to_rgba(a)[:3], to_rgba(b)[:3]])
+    lum = np.where(c <= 0.03928, c / 12.92, ((c + 0.055) / 1.055) ** 2.4) @ [0.2126, 0.7152, 0.0722]
+    return (lum.max() + 0.05) / (lum.min() + 0.05)
+
+
 # --- output -----------------------------------------------------------------------
 
 
@@ -151,10 +162,9 @@ def test_mode_over_replicates_and_fixed_tie_order():
     assert_colour(ax, 0.1, 1.6, "trot")
     assert GAIT_NAMES.index("trot") < GAIT_NAMES.index("pace") < GAIT_NAMES.index("bound")
     # speed numbers: mean of the non-fell rows of each cell
-    texts = {(round(t.get_position()[0], 6), round(t.get_position()[1], 6)): t.get_text()
-             for t in ax.texts}
+    texts = _texts(ax)
     assert texts[(0.0, 1.5)] == f"{np.mean([speed_of(0.0, 1.5, s) for s in (0, 1, 2)]):.2f}"
-    assert texts[(0.0, 1.6)] == f"{speed_of(0.0, 1.6, 2):.2f}"  # the one walking replicate
+    assert texts[(0.0, 1.6)].splitlines()[0] == f"{speed_of(0.0, 1.6, 2):.2f}"  # the one walking replicate
     assert "mode of up to 3 rows" in fig.get_suptitle()
 
 
@@ -347,13 +357,13 @@ def test_geometric_grid_uses_a_log_axis():
 def test_small_grid_numbers_large_grid_contours_none_nothing():
     small = H.heatmap(frame(), "k2", "s").axes[0]
     finite = sum(rule(k, s) != "fell" for k in K2 for s in S)
-    assert len(small.texts) == finite
+    assert len([t for t in small.texts if t.get_text() != "fell"]) == finite
     assert not any(isinstance(c, ContourSet) for c in small.collections)
 
     big = frame(k2=np.linspace(0, 0.1, 21), s=np.linspace(1.5, 1.9, 17), seeds=(0,))
     fig = H.heatmap(big, "k2", "s")
     ax = fig.axes[0]
-    assert not [t for t in ax.texts if t.get_text() and t not in _clabels(ax)]
+    assert not [t for t in ax.texts if t.get_text() not in ("", "fell") and t not in _clabels(ax)]
     assert any(isinstance(c, ContourSet) for c in ax.collections)
     assert "contours: mean speed (m/s)" in fig.get_suptitle()
 
@@ -419,10 +429,6 @@ def test_varied_columns():
 
 
 def test_columns_determined_by_the_axes_are_not_called_aggregated():
-    import pandas as pd
-
-    from quadgait.viz import heatmap as H
-
     rows = []
     for speed in (0.5, 1.0, 1.5):
         for k2 in (0.0, 0.08):
@@ -438,10 +444,6 @@ def test_columns_determined_by_the_axes_are_not_called_aggregated():
 
 
 def test_speed_names_the_speed_command_axis():
-    import pandas as pd
-
-    from quadgait.viz import heatmap as H
-
     df = pd.DataFrame({"speed_command": [0.5, 1.0], "gait": ["trot", "trot"], "speed_mps": [0.5, 1.0]})
     assert H.resolve_column(df, "speed") == "speed_command"
 
@@ -531,3 +533,91 @@ def test_marks_sit_in_their_cells_on_a_log_axis():
     for c in (1.0, 10.0, 100.0):  # each cross left of its cell's value, within the cell
         near = xs[np.argmin(np.abs(np.log(xs) - np.log(c)))]
         assert c / 10 ** 0.5 < near < c
+
+
+# --- reading at a glance: ties, fell cells, centred marks, legible labels --------------
+RGBA = {g: to_rgba(c) for g, c in GAIT_COLORS.items()}
+
+
+def _speed_k2_frame():
+    """speed x k2, two starts each: at 0.3 m/s k2 = 0 trots and 0.08 walks, at 1.8 k2 = 0 trots and 0.08 falls."""
+    rows = [{"speed_command": v, "load_feedback_gain": k, "seed": sd, "gait": g, "fell": g == "fell", "diverged": False,
+             "speed_mps": np.nan if g == "fell" else 0.9 * v + 0.01 * sd}
+            for v in (0.3, 1.0, 1.8) for k in (0.0, 0.08) for sd in (0, 1)
+            for g in ["walk_lateral" if (v, k) == (0.3, 0.08) else "fell" if (v, k) == (1.8, 0.08) else "trot"]]
+    return pd.DataFrame(rows)
+
+
+def _markers(ax):
+    """(x, y, face RGBA) of every scatter marker in ``ax``."""
+    return [(px, py, tuple(c.get_facecolors()[j % len(c.get_facecolors())]))
+            for c in ax.collections if isinstance(c, PathCollection)
+            for j, (px, py) in enumerate(np.asarray(c.get_offsets(), float))]
+
+
+def test_profile_draws_ties_as_ties():
+    fig = H.profile(_speed_k2_frame(), "speed")
+    ax = fig.axes[0]
+    near = lambda x: {c for px, _, c in _markers(ax) if abs(px - x) < 0.1}  # noqa: E731
+    assert near(0.3) == {RGBA["trot"], RGBA["walk_lateral"]}  # half trot, half walk: both shown
+    assert near(1.8) == {RGBA["trot"], RGBA["fell"]}  # two starts trot, two fall
+    assert near(1.0) == {RGBA["trot"]} and any("tie" in label for label in legend_labels(fig))
+    bands = {tuple(p.get_facecolor()[:3]) for p in ax.patches if p.get_x() < 0.3 < p.get_x() + p.get_width()}
+    assert bands == {RGBA["trot"][:3], RGBA["walk_lateral"][:3]}  # the band split too
+
+
+def test_profile_by_a_column_draws_one_series_each_and_none_hides_another():
+    fig = H.profile(_speed_k2_frame(), "speed", by="k2")
+    assert {"k2 = 0", "k2 = 0.08"} <= set(legend_labels(fig)) and "aggregated" not in fig.get_suptitle()
+    points = _markers(fig.axes[0])
+    at = lambda x, g: [px for px, _, c in points if c == RGBA[g] and abs(px - x) < 0.35]  # noqa: E731
+    assert at(1.8, "trot") and at(1.8, "fell") and at(0.3, "walk_lateral")  # each series' gait is shown
+    assert min(abs(a - b) for a in at(1.8, "trot") for b in at(1.8, "fell")) > 0.01  # side by side
+    assert len({(round(px, 9), round(py, 9)) for px, py, _ in points}) == len(points)  # none on another
+    with pytest.raises(QuadgaitError, match="speed_command"):
+        H.profile(_speed_k2_frame(), "speed", by="speed")
+
+
+def test_fell_cells_are_labelled():
+    for source in ("footfall", "cpg"):  # each text legible on its cell, too (WCAG contrast)
+        ax = H.heatmap(_with_cpg(frame()), "k2", "s", gait_source=source).axes[0]
+        assert _texts(ax).get((0.08, 1.8)) == _texts(ax).get((0.1, 1.8)) == "fell"  # all fell: no speed
+        assert all(contrast(t.get_color(), cell_rgba(ax, *t.get_position())) >= 4.5 for t in ax.texts)
+    big = frame(k2=np.linspace(0, 0.1, 21), s=np.linspace(1.5, 1.9, 17), seeds=(0,))
+    ax = H.heatmap(big, "k2", "s").axes[0]  # contours: the fell cells are still labelled
+    fell_cells = sum(rule(k, s) == "fell" for k in np.linspace(0, 0.1, 21) for s in np.linspace(1.5, 1.9, 17))
+    assert sum(t.get_text() == "fell" for t in ax.texts) == fell_cells > 0
+    df = frame(k2=(0.0, 0.1), s=(1.5, 1.6), seeds=(0, 1, 2), gait=lambda k, s, b: "trot")
+    rows = df.index[(df["load_feedback_gain"] == 0.0) & (df["descending_drive"] == 1.6)]
+    df.loc[rows[:2], ["gait", "fell"]] = ["fell", True]  # the cell mostly fell: its speed and the share
+    assert _texts(H.heatmap(df, "k2", "s").axes[0])[(0.0, 1.6)] == f"{speed_of(0.0, 1.6, 2):.2f}\n2/3 fell"
+
+
+@pytest.mark.parametrize("log", [False, True])
+def test_stutter_triangles_sit_at_their_cells_centres(log):
+    df = _with_cpg(frame())
+    if log:
+        df["load_feedback_gain"] = df["load_feedback_gain"].map({k: 10.0 ** (-3 + i / 2) for i, k in enumerate(K2)})
+        df["gait_quality"] = "stuttering"
+    ax = H.heatmap(df, "k2", "s").axes[0]
+    assert ax.get_xscale() == ("log" if log else "linear")
+    coords = mesh_of(ax).get_coordinates()
+    xe, ye = coords[0, :, 0], coords[:, 0, 1]
+    cx, cy = (np.sqrt(xe[1:] * xe[:-1]) if log else (xe[1:] + xe[:-1]) / 2), (ye[1:] + ye[:-1]) / 2
+    tri = [xy for ln in ax.get_lines() if ln.get_marker() == "v" for xy in zip(ln.get_xdata(), ln.get_ydata())]
+    for px, py in tri or pytest.fail("no stutter marks"):
+        assert np.min(np.abs(cx - px) / px if log else np.abs(cx - px)) < 1e-9 and np.min(np.abs(cy - py)) < 1e-9
+
+
+def test_contour_labels_do_not_overlap(tmp_path):
+    """A 25 x 25 grid whose mean speed climbs steeply into its upper right corner."""
+    k, s = (a.ravel() for a in np.meshgrid(np.linspace(0, 0.1, 25), np.linspace(1.5, 1.9, 25)))
+    df = pd.DataFrame({"load_feedback_gain": k, "descending_drive": s, "gait": np.where(k < 0.05, "trot", "pace"),
+                       "speed_mps": 0.3 + 0.4 / (0.08 + np.hypot((0.1 - k) / 0.1, (1.9 - s) / 0.4))})
+    fig = H.heatmap(df, "k2", "s", path=tmp_path / "busy.png")
+    fig.draw_without_rendering()
+    labels, frame_ = _clabels(fig.axes[0]), fig.axes[0].get_window_extent()
+    boxes = [t.get_window_extent() for t in labels]
+    assert labels and all(frame_.x0 <= a.x0 and a.x1 <= frame_.x1 and frame_.y0 <= a.y0 and a.y1 <= frame_.y1
+                          for a in boxes)  # inside the axes
+    assert not [(i, j) for i, a in enumerate(boxes) for j, b in enumerate(boxes[:i]) if a.overlaps(b)]

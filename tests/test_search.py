@@ -78,11 +78,13 @@ def test_a_tiny_real_search_improves_and_hands_its_params_to_run(tmp_path):
     best_meta = tomllib.loads((out / "best.toml").read_text())["meta"]
     assert best_meta["score"] <= best_meta["start_score"]
     assert best_meta["score"] < 0.5  # within 0.5 m/s of the target after 3 generations
-    run = subprocess.run([sys.executable, "-m", "quadgait.cli", "run", "--params", str(out / "best.toml"),
-                          "--duration", "3", "--window", "1.5", "--json"], capture_output=True, text=True, timeout=600)
+    assert best_meta["generations"] == 3 and best_meta["duration"] == 3.0 and best_meta["window"] == 1.5
+    run = subprocess.run([sys.executable, "-m", "quadgait.cli", "run", "--params", str(out / "best.toml"), "--json"],
+                         capture_output=True, text=True, timeout=600)  # the search's duration and window: its [meta]
     assert run.returncode == 0, run.stderr
     row = json.loads(run.stdout)
     assert row["params"]["hip_target_stance"] == pytest.approx(model["hip_target_stance"], rel=1e-6)
+    assert row["provenance"]["settings"]["duration"] == 3.0 and row["settings_from"]["window"].endswith("[meta]")
 
 
 @pytest.mark.parametrize(

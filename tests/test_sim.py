@@ -134,10 +134,10 @@ def test_config_errors_name_the_setting():
 def test_solver_settings_reach_the_model_and_none_keeps_the_model_s():
     body = B.default_body()
     model = body.mjx_model
-    tuned = sim._configured_model(body, SimConfig(solver_iterations=2, ls_iterations=3, solver_tolerance=1e-5), model)
+    tuned = sim.configured_model(body, SimConfig(solver_iterations=2, ls_iterations=3, solver_tolerance=1e-5), model)
     assert (tuned.opt.iterations, tuned.opt.ls_iterations) == (2, 3)
     assert float(tuned.opt.tolerance) == pytest.approx(1e-5)
-    kept = sim._configured_model(body, SimConfig(), model)
+    kept = sim.configured_model(body, SimConfig(), model)
     assert float(kept.opt.tolerance) == float(model.opt.tolerance) == pytest.approx(body.mj_model.opt.tolerance)
 
 

@@ -12,6 +12,7 @@ import pytest
 
 from quadgait import _choices, bench, body, cli
 from quadgait.analysis import gait
+from quadgait.bench.child import meets_goals
 from quadgait.cli import main
 from quadgait.cli.common import _cli_values, _fixed_values, _stack
 from quadgait.cli.sweeps import _sweep_spec
@@ -143,11 +144,11 @@ def test_the_bench_goals_are_stated_once():
     ratios = {"best_engine_over_rollout_replay": 0.95, "fused_over_rollout_replay": 0.4,
               "controller_overhead": {1: 0.01, 256: 0.06}, "fused_over_python_loop": 4.0,
               "mujoco_over_python_loop": math.nan, "compile_cached_s": 0.5}
-    assert bench._meets_goals(ratios, ("mjx", "mujoco")) == {
+    assert meets_goals(ratios, ("mjx", "mujoco")) == {
         "best_engine_over_rollout_replay": True, "fused_over_rollout_replay": False, "controller_overhead": False,
         "fused_over_python_loop": True, "mujoco_over_python_loop": False, "compile_cached_s": True,
     }
-    only_c = bench._meets_goals({**ratios, "controller_overhead": {}}, ("mujoco",))
+    only_c = meets_goals({**ratios, "controller_overhead": {}}, ("mujoco",))
     assert only_c["best_engine_over_rollout_replay"] is True and only_c["mujoco_over_python_loop"] is False
     assert all(only_c[k] is None for k in ("fused_over_rollout_replay", "controller_overhead",
                                             "fused_over_python_loop", "compile_cached_s"))
@@ -181,10 +182,13 @@ def test_the_command_line_takes_its_simulation_defaults_from_simconfig():
             continue
         for param in command.params:
             flag = next((o for o in param.opts if o in options), None)
+            if name == "demo" and flag == "--engine":  # the demo's own: the machine's faster engine
+                assert param.default == "auto"
+                continue
             if flag and isinstance(param.default, (str, float, int)):
                 assert param.default == options[flag], (name, flag, param.default)
                 seen += 1
-    assert seen >= 20  # run, ramp, demo, search, atlas, render carry these options
+    assert seen >= 19  # run, ramp, search, atlas carry these options (the demo its --engine auto)
 
 
 def test_the_controller_and_the_cpg_share_simconfig_s_model_defaults():

@@ -169,7 +169,7 @@ def test_latin_hypercube_is_stratified_and_within_bounds():
         (["--axis", "k2=0:0.1"], "needs a count"),
         (["--axis", "k2"], "expected name=lo:hi:n"),
         (["--axis", "T_r=-0.01:0.05:3"], "rise_time (T_r) must be > 0"),
-        (["--axis", "k2=0:0.1:3", "--set", "k2=0.1"], "both an axis and a fixed --set"),
+        (["--axis", "k2=0:0.1:3", "--set", "k2=0.1"], "both an axis and a fixed value (--set or --params)"),
         (["--axis", "k2=0:0.1:3", "--samples", "5"], "--samples needs --sampling"),
         (["--axis", "k2=0:0.1:3", "--duration", "1", "--window", "3"], "longer than duration"),
         ([], "at least one --axis"),
@@ -234,3 +234,17 @@ def test_bundled_demo_sweep_is_a_few_hundred_sets():
     spec = _sweep_spec((), (), None, str(sw.DEMO_SWEEP), None, {})
     assert 100 <= sw.n_sets(spec) <= 400
     assert [a.column for a in spec.axes] == ["load_feedback_gain", "hip_target_stance"]
+
+
+def test_sweep_params_applies_the_files_meta_run_settings(tmp_path, capsys):
+    """``sweep --params`` takes the file's [meta] engine and duration where the command line is silent;
+    a --duration given drops the file's window (it belongs to the file's duration)."""
+    out = tmp_path / "meta"
+    with pytest.raises(SystemExit) as stop:
+        main(["sweep", "--params", "gaits/trot.toml", "--axis", "fatigue_weight=2.5", "--duration", "2",
+              "--out", str(out), "--no-plot", "--quiet"])
+    assert stop.value.code in (0, None)
+    text = capsys.readouterr().out
+    assert "settings from gaits/trot.toml [meta]: engine mujoco" in text and "window" not in text.splitlines()[0]
+    spec = json.loads((out / "_manifest.json").read_text())["spec"]
+    assert spec["engine"] == "mujoco" and spec["duration"] == 2.0 and spec["window"] == 1.0

@@ -24,6 +24,17 @@ ENGINE_CHOICES = tuple(_choices.ENGINES)  # = quadgait.engines.simulate.ENGINES'
 
 ENGINE_HELP = ("Physics engine: mjx (MuJoCo MJX, JAX float32, fused and vmapped; fastest on a GPU) or mujoco "
                "(MuJoCo C float64 in parallel threads; faster on a CPU).")
+# The demo's default: the faster engine of this machine (docs/performance.md, "Which engine").
+AUTO_ENGINE_HELP = ENGINE_HELP[:-1] + "; auto: mjx when JAX has an accelerator, else mujoco."
+
+
+def _auto_engine(engine: str) -> str:
+    """``engine``, with ``"auto"`` resolved: MJX where JAX's default backend is an accelerator, MuJoCo C on a CPU."""
+    if engine != "auto":
+        return engine
+    import jax
+
+    return "mjx" if jax.default_backend() != "cpu" else "mujoco"
 
 
 SWING_RULE_CHOICES = _choices.SWING_RULES  # = quadgait.model.cpg.SWING_RULES
@@ -96,6 +107,57 @@ def _cli_values(assignments: tuple[str, ...], params_file: str | None, *under: _
     return _stack(*layers)
 
 
+def _file_settings(params_file: str | None, values: dict[str, Any], given: Any = None) -> tuple[dict[str, Any], dict[str, str]]:
+    """The run settings ``values`` (name -> value) with those the command line left unset taken from the
+    ``--params`` file's ``[meta]`` (:func:`quadgait.inputs.paramfile.read_settings`), and where each came from.
+
+    ``given(name)`` says whether the command line set it (default: click's parameter source is the
+    command line or the environment). Returns (values, {name: "command line" | "FILE [meta]" | "default"}).
+    """
+    from quadgait.inputs.paramfile import read_settings
+
+    if given is None:
+        ctx = click.get_current_context()
+
+        def given(name: str) -> bool:
+            source = ctx.get_parameter_source(name)
+            return source in (click.core.ParameterSource.COMMANDLINE, click.core.ParameterSource.ENVIRONMENT)
+
+    meta = read_settings(params_file) if params_file else {}
+    out, sources = dict(values), {}
+    for name in values:
+        if given(name):
+            sources[name] = "command line"
+        elif name in meta:
+            out[name], sources[name] = meta[name], f"{params_file} [meta]"
+        else:
+            sources[name] = "default"
+    # A file's window belongs to its duration: with another duration it is dropped if it no longer fits.
+    if sources.get("window", "").endswith("[meta]") and not sources.get("duration", "").endswith("[meta]") \
+            and out.get("duration") is not None and out["window"] > out["duration"]:
+        out["window"], sources["window"] = values["window"], "default"
+    return out, sources
+
+
+def _from_file(sources: dict[str, str], values: dict[str, Any]) -> str:
+    """One line naming the settings a parameter file's [meta] gave ("" when none did)."""
+    taken = [f"{k} {values[k]:g}" if isinstance(values[k], float) else f"{k} {values[k]}"
+             for k, where in sources.items() if where.endswith("[meta]")]
+    if not taken:
+        return ""
+    return f"settings from {next(w for w in sources.values() if w.endswith('[meta]'))}: {', '.join(taken)} " \
+           "(the command line overrides them)"
+
+
+def _body_name(model_file: str | None, body_values: dict[str, float], params_file: str | None) -> str:
+    """The body a command runs: the bundled one or a model file, with the [body] values laid over it."""
+    name = f"body {model_file}" if model_file else "the bundled body"
+    if not body_values:
+        return name
+    values = ", ".join(f"{k}={v:.4g}" for k, v in body_values.items())
+    return f"{name} with {values}" + (f" (from {params_file})" if params_file else "")
+
+
 def _default_window(duration: float) -> float:
     """The analysed window when --window is not given (:func:`quadgait.config.default_window`)."""
     return default_window(duration)
@@ -152,8 +214,11 @@ def _chunked(run, out: Path, quiet: bool, unit: str, desc: str):
     def on_start(total: int, done: int) -> None:
         if done:
             click.echo(f"resuming: {done} of {total} {unit}s already in {out}", err=True)
-        bar["bar"] = tqdm(total=total, initial=done, unit=unit, disable=quiet, file=sys.stderr,
-                          dynamic_ncols=True, desc=desc)
+        if quiet or sys.stderr.isatty():
+            bar["bar"] = tqdm(total=total, initial=done, unit=unit, disable=quiet, file=sys.stderr,
+                              dynamic_ncols=True, desc=desc)
+        else:  # a pipe or a file: one line per finished chunk, not a bar redrawn with carriage returns
+            bar["bar"] = _LineProgress(total, done, unit, desc)
 
     try:
         return run(on_start, lambda n: bar["bar"].update(n))
@@ -167,9 +232,36 @@ def _chunked(run, out: Path, quiet: bool, unit: str, desc: str):
             bar["bar"].close()
 
 
+class _LineProgress:
+    """Progress for a pipe: a line ``desc: done/total unit (share), elapsed`` per update, on stderr."""
+
+    def __init__(self, total: int, done: int, unit: str, desc: str) -> None:
+        import time
+
+        self.total, self.n, self.unit, self.desc, self.t0 = total, done, unit, desc, time.perf_counter()
+
+    def update(self, n: int) -> None:
+        import time
+
+        self.n += n
+        share = self.n / self.total if self.total else 1.0
+        click.echo(f"{self.desc}: {self.n}/{self.total} {self.unit}s ({share:.0%}), {time.perf_counter() - self.t0:.1f} s",
+                   err=True)
+
+    def close(self) -> None:
+        pass
+
+
+# The searched parameters of ``search`` and ``atlas``.
+vary_option = click.option("--vary", "vary_texts", multiple=True, metavar="NAME=LO:HI",
+                           help="A searched parameter (model or body) with its bounds. Repeatable.")
+
+
 def _run_options(what: str):
-    """The options ``search`` and ``atlas`` share: fixed values, the run's settings, the output."""
+    """The options ``search`` and ``atlas`` share: the headline's schedule, fixed values, the run's settings, the output."""
     options = [
+        click.option("--schedule", "schedule_file", metavar="FILE.toml", default=None,
+                     help="The headline objective's speed schedule (and its [body]) [the bundled speed_schedule.toml]."),
         click.option("--set", "assignments", multiple=True, metavar="NAME=VALUE", help="A fixed override. Repeatable."),
         click.option("--params", "params_file", metavar="FILE.toml",
                      help="Fixed overrides (and start point) from a file."),

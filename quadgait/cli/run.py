@@ -19,15 +19,20 @@ from quadgait.cli.common import (
     SWING_RULE_CHOICES,
     SWING_RULE_HELP,
     _analysis_row,
+    _body_name,
     _check_writable,
     _cli_values,
     _config,
+    _file_settings,
+    _from_file,
     _schedule_params,
     _stack,
     cli,
 )
 from quadgait.config import DEFAULTS
 from quadgait.errors import QuadgaitError
+
+__all__ = ["run", "render", "bench"]
 
 
 @cli.command()
@@ -62,6 +67,10 @@ def run(assignments, params_file, duration, window, seed, start, dt, load_signal
     from quadgait.engines.simulate import simulate
     from quadgait.model.params import TABLE1, from_mapping
 
+    chosen, sources = _file_settings(params_file, dict(seed=seed, engine=engine, duration=duration, window=window,
+                                                       start=start, load_signal=load_signal, swing_rule=swing_rule))
+    seed, engine, duration, window = chosen["seed"], chosen["engine"], chosen["duration"], chosen["window"]
+    start, load_signal, swing_rule = chosen["start"], chosen["load_signal"], chosen["swing_rule"]
     overrides, body_values = _cli_values(assignments, params_file)
     if speed_command is not None:  # under them: the speed parameters, and the body the schedule was found on
         overrides, body_values = _stack(_schedule_params(speed_command, schedule_file, overrides),
@@ -84,6 +93,8 @@ def run(assignments, params_file, duration, window, seed, start, dt, load_signal
     row["wall_s"] = round(rollout.wall_time, 3)
     row["env_steps_per_s"] = round(rollout.env_steps / rollout.wall_time, 1)
     row["provenance"] = provenance(base, config)
+    row["body"] = _body_name(model_file, body_values, params_file)
+    row["settings_from"] = sources
     if plot_file is not None:
         from quadgait.viz import plot
 
@@ -94,7 +105,7 @@ def run(assignments, params_file, duration, window, seed, start, dt, load_signal
     if as_json:
         click.echo(json.dumps(row))
     else:
-        click.echo(_human(row, overrides, config))
+        click.echo(_human(row, overrides, config, _from_file(sources, chosen), params_file))
 
 
 @cli.command()
@@ -144,6 +155,9 @@ def render(video, assignments, params_file, duration, window, playback, seed, st
         raise QuadgaitError(f"--fps must be in (0, 120], got {fps}")
     if not (0 < playback <= 4):
         raise QuadgaitError(f"--playback must be in (0, 4], got {playback}")
+    chosen, sources = _file_settings(params_file, dict(seed=seed, engine=engine, duration=duration, window=window,
+                                                       start=start))
+    seed, engine, duration, window, start = (chosen[k] for k in ("seed", "engine", "duration", "window", "start"))
     window = duration if window is None else window
     ok, why = render_mod.rendering_available()
     if not ok:
@@ -158,9 +172,12 @@ def render(video, assignments, params_file, duration, window, playback, seed, st
     rollout = simulate(params, seeds=seed, body=target, config=config)
     written = render_mod.render_rollout(rollout, base, path, fps=fps, speed=playback, width=width, height=height,
                                         camera=camera)
-    state = "fell" if rollout.fell[0] else ("diverged" if rollout.diverged[0] else "ok")
-    click.echo(f"video: {written} (the last {window:g} s of {duration:g} s at {playback:g}x, {state}, "
-               f"speed {rollout.speed()[0]:.2f} m/s)")
+    state = ("it fell" if rollout.fell[0] else "it diverged" if rollout.diverged[0]
+             else "it neither fell nor diverged")
+    click.echo(f"video: {written} (the last {window:g} s of {duration:g} s at {playback:g}x; seed {seed}, engine "
+               f"{engine}; {state}; speed {rollout.speed()[0]:.2f} m/s)")
+    if line := _from_file(sources, chosen):
+        click.echo(line)
 
 
 def _fmt(value: Any, spec: str = ".2f") -> str:
@@ -179,18 +196,22 @@ def _circular(phase: float | None) -> float | None:
     return None if phase is None else round(phase, 2) % 1.0
 
 
-def _human(row: dict[str, Any], overrides: dict[str, float], config) -> str:
-    setting = "Table 1" + (
-        " with " + ", ".join(f"{k}={v:g}" for k, v in overrides.items()) if overrides else ""
-    )
+def _human(row: dict[str, Any], overrides: dict[str, float], config, from_file: str = "",
+           params_file: str | None = None) -> str:
+    if params_file and overrides:
+        setting = f"Table 1 with {len(overrides)} value{'s' if len(overrides) != 1 else ''} from {params_file}"
+    else:
+        setting = "Table 1" + (" with " + ", ".join(f"{k}={v:g}" for k, v in overrides.items()) if overrides else "")
     fell = "no"
     if row["diverged"]:
         fell = f"diverged at {row['diverged_time']:.3f} s"
     elif row["fell"]:
         fell = f"yes, at {row['fell_time']:.3f} s"
     lines = [
-        f"quadgait {__version__}: {setting}; seed {row['seed']}, start {config.start}, engine {config.engine}; "
+        f"quadgait {__version__}: {setting}, on {row['body']}",
+        f"settings  seed {row['seed']}, start {config.start}, engine {config.engine}; "
         f"{config.duration:g} s simulated, last {config.record_window:g} s analysed",
+        *([f"          {from_file}"] if from_file else []),
         f"gait      {row['gait']} (footfalls, {row['gait_quality'] or 'n/a'}); CPG {row['cpg_gait']} "
         f"(its stance phases{_phases(row.get('cpg_phase'))})",
         f"contacts  scuffs {_fmt(row.get('scuff_rate'))} per swing, stutters {_fmt(row.get('stutter_rate'))} "

@@ -21,6 +21,7 @@ from quadgait.cli.common import (
     _fixed_values,
     _run_options,
     cli,
+    vary_option,
 )
 from quadgait.errors import QuadgaitError
 
@@ -97,14 +98,28 @@ def headline(schedule_file, assignments, params_file, commands, starts, walk_com
     click.echo(hl.breakdown(runs, spec))
 
 
-def _explore_settings(vary_texts, assignments, params_file, duration, window, **shared) -> dict[str, Any]:
-    """The settings a search and an atlas share: the varied bounds, the fixed values (``--set`` over
-    ``--params``), the run's duration and analysed window, and ``shared`` as given."""
+def _run_searchlike(kind: str, make_spec, run, postfix, own: dict[str, Any], shared: dict[str, Any]):
+    """Build a search's or an atlas's spec (``make_spec``: its class) from its own options ``own`` and
+    the options both share (``shared``: click's values of :func:`_run_options`, the objective, the
+    starts and the step), then run it under a progress bar. Returns (spec, report)."""
+    from quadgait.cache import enable_compilation_cache
     from quadgait.workflows import search as se
 
-    overrides, body_overrides = _fixed_values(assignments, params_file)
-    return dict(vary=tuple(se.parse_vary(t) for t in vary_texts), overrides=overrides, body_overrides=body_overrides,
-                duration=duration, window=_default_window(duration) if window is None else window, **shared)
+    s = shared
+    overrides, body_overrides = _fixed_values(s["assignments"], s["params_file"])
+    window = _default_window(s["duration"]) if s["window"] is None else s["window"]
+    spec = make_spec(
+        **own, vary=tuple(se.parse_vary(t) for t in s["vary_texts"]), overrides=overrides, body_overrides=body_overrides,
+        duration=s["duration"], window=window, generations=s["generations"], schedule=s["schedule_file"],
+        objective=s["objective"], target=s["target"], gait_source=s["gait_source"], seeds=s["seeds"], seed=s["seed"],
+        sigma=s["sigma"], start=s["start"], load_signal=s["load_signal"], swing_rule=s["swing_rule"],
+        model=s["model_file"], engine=s["engine"],
+    ).validate()
+    enable_compilation_cache()
+    report = _by_generation(
+        lambda on_generation: run(spec, Path(s["out_dir"]), overwrite=s["overwrite"], on_generation=on_generation),
+        s["generations"], kind, s["quiet"], postfix, s["out_dir"])
+    return spec, report
 
 
 def _by_generation(run, total: int, desc: str, quiet: bool, postfix, out_dir):
@@ -129,8 +144,7 @@ def _by_generation(run, total: int, desc: str, quiet: bool, postfix, out_dir):
 
 
 @cli.command()
-@click.option("--vary", "vary_texts", multiple=True, metavar="NAME=LO:HI",
-              help="A searched parameter (model or body) with its bounds. Repeatable.")
+@vary_option
 @click.option("--objective", default="speed", show_default=True,
               help="What to minimise: speed, gait, pattern, cot, max_speed, regular, or a sum such as "
                    "speed+regular or speed:1.5+pattern:canter; or headline (the whole headline along --schedule).")
@@ -150,27 +164,15 @@ def _by_generation(run, total: int, desc: str, quiet: bool, postfix, out_dir):
               help="Score of a candidate over its starts.")
 @click.option("--seed", type=int, default=0, show_default=True)
 @click.option("--sigma", type=float, default=0.25, show_default=True, help="Initial step, fraction of each range.")
-@click.option("--schedule", "schedule_file", metavar="FILE.toml", default=None,
-              help="The headline objective's speed schedule (and its [body]) [the bundled speed_schedule.toml].")
 @_run_options("search")
-def search(vary_texts, objective, target, gait_source, generations, population, seeds, method, learning_rate, holdout,
-           aggregate, seed, sigma, schedule_file, assignments, params_file, duration, window, start, load_signal,
-           swing_rule, model_file, engine, out_dir, overwrite, quiet) -> None:
+def search(aggregate, population, method, learning_rate, holdout, **shared) -> None:
     """CMA-ES (or OpenAI-ES) search over parameters; the best set is written to OUT/best.toml."""
-    from quadgait.cache import enable_compilation_cache
     from quadgait.workflows import search as se
 
-    spec = se.SearchSpec(
-        aggregate=aggregate, generations=generations, population=population, method=method,
-        learning_rate=learning_rate, holdout=holdout, schedule=schedule_file,
-        **_explore_settings(vary_texts, assignments, params_file, duration, window, objective=objective, target=target,
-                            gait_source=gait_source, seeds=seeds, seed=seed, sigma=sigma, start=start,
-                            load_signal=load_signal, swing_rule=swing_rule, model=model_file, engine=engine),
-    ).validate()
-    enable_compilation_cache()
-    report = _by_generation(
-        lambda on_generation: se.run_search(spec, Path(out_dir), overwrite=overwrite, on_generation=on_generation),
-        generations, "search", quiet, lambda row: {"best": f"{row['best_so_far']:.4g}"}, out_dir)
+    own = dict(aggregate=aggregate, population=population, method=method, learning_rate=learning_rate, holdout=holdout)
+    spec, report = _run_searchlike("search", se.SearchSpec, se.run_search,
+                                   lambda row: {"best": f"{row['best_so_far']:.4g}"}, own, shared)
+    out_dir = shared["out_dir"]
     best = ", ".join(f"{k}={v:.5g}" for k, v in report.best.items())
     click.echo(f"search: {report.generations_done} generations ({report.generations_run} run now, "
                f"{report.wall_s:.1f} s); start score {report.start_score:.4g}, best {report.best_score:.4g} on the "
@@ -180,8 +182,7 @@ def search(vary_texts, objective, target, gait_source, generations, population, 
 
 
 @cli.command()
-@click.option("--vary", "vary_texts", multiple=True, metavar="NAME=LO:HI",
-              help="A searched parameter (model or body) with its bounds. Repeatable.")
+@vary_option
 @click.option("--objective", default="regular", show_default=True,
               help="What makes a cell's elite (lower is better, as in search): regular, pattern, or a sum such as "
                    "regular+pattern:canter; or headline (placed by the fastest command of --schedule).")
@@ -198,30 +199,18 @@ def search(vary_texts, objective, target, gait_source, generations, population, 
               help="Measured-speed axis of the archive: range in m/s and number of cells.")
 @click.option("--lag-cells", type=int, default=10, show_default=True,
               help="Cells of the fore lag (RF-LF) and hind lag (RH-LH) axes over one stride.")
-@click.option("--schedule", "schedule_file", metavar="FILE.toml", default=None,
-              help="The headline objective's speed schedule (and its [body]) [the bundled speed_schedule.toml].")
 @_run_options("atlas")
-def atlas(vary_texts, objective, target, gait_source, generations, emitters, batch, seeds, seed, sigma, speed_range,
-          lag_cells, schedule_file, assignments, params_file, duration, window, start, load_signal, swing_rule, model_file, engine,
-          out_dir, overwrite, quiet) -> None:
+def atlas(emitters, batch, speed_range, lag_cells, **shared) -> None:
     """Gait atlas: a quality-diversity search (CMA-MAE, ribs) for the gaits at each speed."""
-    from quadgait.cache import enable_compilation_cache
     from quadgait.parsing import span
     from quadgait.workflows import atlas as at
 
     low, high, cells = span(speed_range, f"--speed {speed_range!r}", "LO:HI:N, e.g. 0:3:15", counts=(3,), ordered=False,
                             min_count=1)
-    spec = at.AtlasSpec(
-        generations=generations, emitters=emitters, batch=batch, speed_low=low, speed_high=high, speed_cells=cells,
-        lag_cells=lag_cells, schedule=schedule_file,
-        **_explore_settings(vary_texts, assignments, params_file, duration, window, objective=objective, target=target,
-                            gait_source=gait_source, seeds=seeds, seed=seed, sigma=sigma, start=start,
-                            load_signal=load_signal, swing_rule=swing_rule, model=model_file, engine=engine),
-    ).validate()
-    enable_compilation_cache()
-    report = _by_generation(
-        lambda on_generation: at.run_atlas(spec, Path(out_dir), overwrite=overwrite, on_generation=on_generation),
-        generations, "atlas", quiet, lambda row: {"cells": row["cells"], "gaits": row["gaits"]}, out_dir)
+    own = dict(emitters=emitters, batch=batch, speed_low=low, speed_high=high, speed_cells=cells, lag_cells=lag_cells)
+    _, report = _run_searchlike("atlas", at.AtlasSpec, at.run_atlas,
+                                lambda row: {"cells": row["cells"], "gaits": row["gaits"]}, own, shared)
+    out_dir = shared["out_dir"]
     click.echo(f"atlas: {report.generations_done} generations ({report.generations_run} run now, "
                f"{report.wall_s:.1f} s, {report.runs_evaluated} runs in all); "
                f"{report.cells_filled} of {report.cells_total} cells filled")

@@ -9,6 +9,7 @@ from typing import Any
 import click
 
 from quadgait.cli.common import (
+    AUTO_ENGINE_HELP,
     ENGINE_CHOICES,
     ENGINE_HELP,
     GAIT_SOURCE_CHOICES,
@@ -18,6 +19,7 @@ from quadgait.cli.common import (
     START_CHOICES,
     SWING_RULE_CHOICES,
     SWING_RULE_HELP,
+    _auto_engine,
     _chunked,
     _cli_values,
     _default_window,
@@ -222,6 +224,18 @@ def _sweep_spec(axis_texts, assignments, params_file, sweep_file, model_file, op
     model_over, body_over = _cli_values(assignments, params_file or None, (file_model, file_body))
     if axis_texts:
         axes = [sw.parse_axis(t) for t in axis_texts]
+    if params_file:  # the file's [meta] run settings, under the sweep file's and the command line's
+        from quadgait.inputs.paramfile import read_settings
+
+        meta = {k: v for k, v in read_settings(params_file).items() if k != "seed" and k not in settings
+                and options.get(k) is None}
+        if "window" in meta and "duration" not in meta and (options.get("duration") or settings.get("duration")):
+            meta.pop("window")  # a file's window belongs to its duration
+        if meta:
+            click.echo(f"settings from {params_file} [meta]: " + ", ".join(f"{k} {v:g}" if isinstance(v, float) else
+                                                                         f"{k} {v}" for k, v in meta.items())
+                       + " (the command line overrides them; a sweep draws its own starts from --seed)")
+        settings.update(meta)
     settings.update({k: v for k, v in options.items() if v is not None})
     if model_file:
         settings["model"] = model_file
@@ -238,6 +252,19 @@ def _sweep_spec(axis_texts, assignments, params_file, sweep_file, model_file, op
     )
 
 
+def _compile_note(engine: str, walls: tuple[float, ...]) -> str:
+    """What the first chunk cost against the others: MJX compiles (or loads) each new batch shape once."""
+    import numpy as np
+
+    if engine != "mjx":
+        return "MuJoCo C: nothing to compile" + (f"; {len(walls)} chunks of {np.median(walls):.1f} s" if walls else "")
+    if len(walls) < 2:
+        return f"MJX: one chunk of {walls[0]:.1f} s, the compile of its shape (or a cache load) included" if walls else ""
+    rest = float(np.median(walls[1:]))
+    return (f"MJX: first chunk {walls[0]:.1f} s against {rest:.1f} s for each of the others: about "
+            f"{max(walls[0] - rest, 0.0):.0f} s compiling (or loading) its shape, once for all chunks")
+
+
 def _run_sweep_cli(spec, out: Path, *, overwrite: bool, plot: bool, quiet: bool, map_chunks=None):
     """Run a sweep with a progress bar, print its summary and plots; returns the result table."""
     from quadgait.workflows import sweep as sw
@@ -250,9 +277,10 @@ def _run_sweep_cli(spec, out: Path, *, overwrite: bool, plot: bool, quiet: bool,
     if report.chunks_run:
         click.echo(
             f"sweep: {report.sets_run} sets run in {report.wall_s:.1f} s: {report.sets_per_s:.2f} sets/s, "
-            f"{report.env_steps_per_s:,.0f} env-steps/s (first compile included; "
-            f"{report.chunks_run} chunk(s) run, {report.chunks_skipped} resumed)"
+            f"{report.env_steps_per_s:,.0f} env-steps/s ({report.chunks_run} chunk(s) run, "
+            f"{report.chunks_skipped} resumed)"
         )
+        click.echo("  " + _compile_note(spec.engine, report.chunk_walls))
     else:
         click.echo(f"sweep: nothing to run: all {report.n_sets} sets are in {out} "
                    f"(0 chunk(s) run, {report.chunks_skipped} resumed)")
@@ -287,6 +315,11 @@ def _sweep_plots(spec, table, out: Path) -> list[Path]:
             suffix = "" if source == "footfall" else f"_{source}"
             written.append(out / PLOTS / f"heatmap_{x}_{y}{suffix}.png")
             heatmap.heatmap(table, x, y, facet=facet, path=written[-1], gait_source=source)
+        # Along a speed axis with a few values of the other: also one speed profile per value (ties shown).
+        few = [a for a in (x, y) if a != "speed_command" and table[a].nunique() <= heatmap.MAX_SERIES]
+        if len(varied) == 2 and "speed_command" in (x, y) and few:
+            written.append(out / PLOTS / f"profile_speed_command_by_{few[0]}.png")
+            heatmap.profile(table, "speed_command", by=few[0], path=written[-1])
     return written
 
 
@@ -294,11 +327,14 @@ def _sweep_plots(spec, table, out: Path) -> list[Path]:
 @click.option("--out", "out_dir", default="quadgait-demo", show_default=True, metavar="DIR",
               help="Output directory.")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
-@click.option("--engine", type=click.Choice(ENGINE_CHOICES), default=DEFAULTS.engine, show_default=True, help=ENGINE_HELP)
+@click.option("--engine", type=click.Choice(("auto", *ENGINE_CHOICES)), default="auto", show_default=True,
+              help=AUTO_ENGINE_HELP)
 def demo(out_dir, quiet, engine) -> None:
     """A small default sweep (k2 x theta_d.st, 209 sets) with its heatmap, into ./quadgait-demo/."""
     from quadgait.workflows.sweep import DEMO_SWEEP
 
+    engine = _auto_engine(engine)
+    click.echo(f"demo: engine {engine}", err=True)
     spec = _sweep_spec((), (), None, str(DEMO_SWEEP), None, {"engine": engine})
     _run_sweep_cli(spec, Path(out_dir), overwrite=False, plot=True, quiet=quiet)
 
@@ -338,16 +374,18 @@ def plot_heatmap(out_dir, x, y, facet, selects, output, gait_source) -> None:
 @plot.command("profile")
 @click.argument("out_dir", metavar="OUT")
 @click.option("--x", "x", required=True, help="Column along the axis.")
+@click.option("--by", "by", default=None, help="One series per value of this column (e.g. k2; at most 8 values).")
 @click.option("--output", "output", default=None, metavar="FILE.png")
 @click.option("--gait-source", type=click.Choice(GAIT_SOURCE_CHOICES), default="footfall", show_default=True,
               help=GAIT_SOURCE_HELP)
-def plot_profile(out_dir, x, output, gait_source) -> None:
+def plot_profile(out_dir, x, by, output, gait_source) -> None:
     """Gait and speed along one axis of a sweep."""
     from quadgait.viz import heatmap
     from quadgait.workflows import sweep as sw
 
     table = sw.read_sweep(out_dir)
     suffix = "" if gait_source == "footfall" else f"_{gait_source}"
-    path = Path(output) if output else Path(out_dir) / sw.PLOTS / f"profile_{x}{suffix}.png"
-    heatmap.profile(table, x, path=path, gait_source=gait_source)
+    name = f"profile_{x}" + (f"_by_{by}" if by else "") + suffix
+    path = Path(output) if output else Path(out_dir) / sw.PLOTS / f"{name}.png"
+    heatmap.profile(table, x, by=by, path=path, gait_source=gait_source)
     click.echo(f"plot: {path}")

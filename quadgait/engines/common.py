@@ -11,9 +11,16 @@ Only what gait analysis needs is recorded, at ``record_interval`` over the final
 (about :data:`STATE_BYTES_ESTIMATE` bytes while running) plus :data:`RECORD_BYTES_PER_SAMPLE`
 bytes per recorded sample, e.g. 4 s at 2 ms -> 2000 samples -> 136 kB per set.
 
-Faults stay local: a set whose state goes non-finite is frozen at its last finite state and
-flagged ``diverged``; one whose trunk drops, tips over or touches the floor is flagged ``fell``
-(with the time). No operation mixes sets, so a faulty set cannot change another's numbers.
+Both engines return an :class:`EngineResult` and apply the same three rules, written once here
+on either array library (NumPy or JAX by the arguments):
+
+- :func:`finite_sets`, the fault rule: a set whose state goes non-finite (or a joint faster than
+  :data:`DIVERGED_SPEED`) is frozen at its last finite state and flagged ``diverged``;
+- :func:`fallen`, the fall rule: a set whose trunk drops below ``fall_height``, tilts past
+  ``fall_tilt`` or touches the floor is flagged ``fell`` (with the step);
+- :func:`record_sample`, the record rule: what one sample of a :class:`Recording` holds.
+
+No operation mixes sets, so a faulty set cannot change another's numbers.
 """
 
 from __future__ import annotations
@@ -38,6 +45,7 @@ from quadgait.model.params import Params, batch_size
 __all__ = [
     "SimConfig",
     "Recording",
+    "EngineResult",
     "Rollout",
     "LOAD_SIGNALS",
     "ENGINES",
@@ -50,6 +58,10 @@ __all__ = [
     "trunk_up_row",
     "lowest_corner",
     "heading_distance",
+    "finite_sets",
+    "fallen",
+    "record_sample",
+    "configured_model",
     "check_pd_stability",
     "joint_inverse_inertia",
 ]
@@ -81,7 +93,19 @@ class Recording(NamedTuple):
     qpos: jax.Array  # [nq] full MuJoCo qpos when SimConfig.record_qpos, else [0]
 
 
+class EngineResult(NamedTuple):
+    """What an engine's batched run returns for B sets (before :func:`~quadgait.engines.simulate.simulate`
+    turns it into a :class:`Rollout`)."""
+
+    recording: Recording  # fields [B, S, ...]
+    fell_step: Any  # int [B]: the step at which the set fell (:func:`fallen`), -1: it did not
+    diverged_step: Any  # int [B]: the step at which it went non-finite (:func:`finite_sets`), -1: it did not
+    work: Any  # [B] actuator work over the recording window (J), sum of |power|
+    mass: Any  # [B] total body mass (kg)
+
+
 cache.register_export_type(Recording)  # rollout results: saved programs (quadgait.cache.exported)
+cache.register_export_type(EngineResult)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -174,7 +198,8 @@ def solver_options(config: SimConfig) -> dict[str, Any]:
     return changes
 
 
-def _configured_model(body: Body, config: SimConfig, model: Any) -> Any:
+def configured_model(body: Body, config: SimConfig, model: Any) -> Any:
+    """The MJX ``model`` with the config's solver options (:func:`solver_options`) applied."""
     opt = model.opt
     changes = {
         k: jnp.asarray(v, getattr(opt, k).dtype) if isinstance(v, float) else v
@@ -245,6 +270,44 @@ def lowest_corner(height: Any, up: tuple, pos: np.ndarray | None, rot: np.ndarra
         axis_z = up[k] if rot is None else r0 * rot[0, k] + r1 * rot[1, k] + r2 * rot[2, k]
         drop = drop + xp.abs(axis_z) * half[k]
     return centre - drop
+
+
+def finite_sets(arrays: Any, speeds: Any, xp: Any) -> Any:
+    """The fault rule: True for each set whose ``arrays`` are all finite and whose joint ``speeds``
+    stay below :data:`DIVERGED_SPEED` (a NaN speed fails the bound); reduced over the last axis.
+
+    ``arrays``: the stepped physics state, CPG state and load signal (each [..., n]); ``speeds`` [..., nv].
+    A set that fails is frozen at its last finite state by its engine and flagged ``diverged``.
+    """
+    ok = xp.all(xp.abs(speeds) < DIVERGED_SPEED, axis=-1)
+    for a in arrays:
+        ok = ok & xp.all(xp.isfinite(a), axis=-1)
+    return ok
+
+
+def fallen(height: Any, quat: Any, on_floor: Any, box: Any, fall_height: float, cos_tilt: float) -> Any:
+    """The fall rule, on the state after a step: the trunk frame's ``height`` (qpos[2]) below
+    ``fall_height``, its tilt past ``arccos(cos_tilt)``, or the trunk on the floor (``on_floor``: a
+    trunk-floor contact; or, for a box trunk (:func:`trunk_box`), its lowest corner at or below z = 0)."""
+    up = trunk_up_row(quat)  # world z of the trunk's axes; [2]: the tilt's cosine
+    if box is not None:
+        on_floor = on_floor | (lowest_corner(height, up, *box) <= 0.0)
+    return (height < fall_height) | (up[2] < cos_tilt) | on_floor
+
+
+def record_sample(feet: Any, cpg_state: Any, load: Any, qpos: Any, hip_angle: Any, config: SimConfig,
+                  xp: Any) -> dict[str, Any]:
+    """The record rule: one sample of each :class:`Recording` field, from the state after a step
+    (``feet``: foot normal forces [..., 4]; ``qpos`` [..., nq]; ``hip_angle`` [..., 4])."""
+    return {
+        "contact": feet > CONTACT_FORCE_MIN,
+        "swing": cpg.in_swing(cpg_state, xp, config.swing_rule),
+        "load": load,
+        "trunk_pos": qpos[..., 0:3],
+        "trunk_quat": qpos[..., 3:7],
+        "hip_angle": hip_angle,
+        "qpos": qpos if config.record_qpos else qpos[..., :0],
+    }
 
 
 def joint_inverse_inertia(model: mujoco.MjModel, body: Body, qpos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

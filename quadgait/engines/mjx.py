@@ -60,16 +60,17 @@ from quadgait.body import Body, default_body, mjx
 from quadgait.engines.common import (
     _INTEGRATED,
     CONTACT_FORCE_MIN,
-    DIVERGED_SPEED,
+    EngineResult,
     Recording,
     SimConfig,
-    _configured_model,
     _picker,
     _placer,
+    configured_model,
+    fallen,
+    finite_sets,
     foot_loads,
-    lowest_corner,
+    record_sample,
     trunk_box,
-    trunk_up_row,
 )
 from quadgait.model import cpg
 from quadgait.model.controller import Command, Controller, Sensors, make_controller
@@ -224,7 +225,7 @@ def make_env(
         body = body if body is not None else default_body()  # (cached: a traced model would leak)
         body.contact_layout()  # static efc rows (MuJoCo C)
     config = config.validate(body)
-    model = _configured_model(body, config, body.mjx_model if model is None else model)
+    model = configured_model(body, config, body.mjx_model if model is None else model)
     home = jnp.asarray(body.home_qpos if home_qpos is None else home_qpos).astype(jnp.float32)
     dt = config.timestep(body)
     options = dict(start=config.start, integrator=config.cpg_integrator, substeps=config.cpg_substeps,
@@ -277,13 +278,7 @@ def make_env(
         n = state.step + 1
         feet, load, trunk_on_floor = sense(d_next)  # read once: this step's fall check, the next step's feedback
 
-        finite = (
-            jnp.all(jnp.isfinite(d_next.qpos))
-            & jnp.all(jnp.isfinite(d_next.qvel))
-            & jnp.all(jnp.abs(d_next.qvel) < DIVERGED_SPEED)
-            & jnp.all(jnp.stack([jnp.all(jnp.isfinite(x)) for x in jax.tree_util.tree_leaves(c)]))
-            & jnp.all(jnp.isfinite(load))
-        )
+        finite = finite_sets((d_next.qpos, d_next.qvel, *c, load), d_next.qvel, jnp)  # the fault rule
         # A diverged set is frozen at its last finite state (faults stay local). Only what
         # mjx.step integrates is held back; it recomputes every other field from that (cheaper
         # than selecting the whole mjx.Data: docs/performance.md, "Design choices").
@@ -292,38 +287,26 @@ def make_env(
         c_kept, feet, load, trunk_on_floor = jax.tree_util.tree_map(
             keep, (c, feet, load, trunk_on_floor), (state.cpg, state.feet, state.load, jnp.zeros((), bool))
         )
-        up = trunk_up_row(d_kept.qpos[3:7])  # world z of the trunk's axes; [2]: the tilt's cosine
-        if box is not None:  # the box's lowest corner at or below the floor plane (z = 0), after the step
-            trunk_on_floor = trunk_on_floor | (lowest_corner(d_kept.qpos[2], up, *box) <= 0.0)
-        fallen = (d_kept.qpos[2] < config.fall_height) | (up[2] < cos_tilt) | trunk_on_floor
-        fell_step = jnp.where(fallen & (state.fell_step < 0), n, state.fell_step)  # step index, -1: not yet
+        down = fallen(d_kept.qpos[2], d_kept.qpos[3:7], trunk_on_floor, box, config.fall_height, cos_tilt)
+        fell_step = jnp.where(down & (state.fell_step < 0), n, state.fell_step)  # step index, -1: not yet
         diverged_step = jnp.where(~finite & (state.diverged_step < 0), n, state.diverged_step)
         power = jnp.sum(jnp.abs(tau * dtheta)) + jnp.sum(jnp.abs(force * dlength))  # W, both directions
         work = state.work + jnp.where(count_work & finite, power * dt, 0.0)
         return EnvState(d_kept, c_kept, n, fell_step, diverged_step, work, feet, load)
 
-    def controller_at(state: EnvState) -> Controller:
-        """The controller of this step: the constant one, or the profile's parameters at the step's start."""
+    def params_at(state: EnvState) -> Params:
+        """The parameters of this step: the constant ones, or the profile's at the step's start."""
         if profile is None:
-            return controller
-        now = values_at(profile, state.step * jnp.float32(dt), jnp)
-        return make_controller(dataclasses.replace(params, **now), **options)
+            return params
+        return dataclasses.replace(params, **values_at(profile, state.step * jnp.float32(dt), jnp))
 
     def step(state: EnvState, count_work: Any = True) -> EnvState:
-        c, command = controller_at(state).apply(state.cpg, sensors(state), dt)  # Eqs. (1)-(10), feed2
+        c, command = controller.apply(state.cpg, sensors(state), dt, params_at(state))  # Eqs. (1)-(10), feed2
         return physics_step(state, command, c, count_work)
 
     def record(state: EnvState) -> Recording:
-        d = state.data
-        return Recording(
-            contact=state.feet > CONTACT_FORCE_MIN,
-            swing=cpg.in_swing(state.cpg, rule=config.swing_rule),
-            load=state.load,
-            trunk_pos=d.qpos[0:3],
-            trunk_quat=d.qpos[3:7],
-            hip_angle=hip_q(d.qpos),
-            qpos=d.qpos if config.record_qpos else jnp.zeros((0,), d.qpos.dtype),
-        )
+        q = state.data.qpos
+        return Recording(**record_sample(state.feet, state.cpg, state.load, q, hip_q(q), config, jnp))  # the record rule
 
     def time(state: EnvState) -> jax.Array:
         return state.step * jnp.float32(dt)
@@ -383,9 +366,8 @@ def diverged(state: EnvState) -> jax.Array:
 
 
 def make_rollout(body: Body, config: SimConfig, variant_keys: tuple[int, ...] = ()):
-    """A jitted ``rollout(params, seeds, variant_leaves, home_qpos) -> (Recording, fell_step, diverged_step, work, mass)``.
-
-    ``fell_step`` / ``diverged_step`` are int32 step counts (-1: did not happen).
+    """A jitted ``rollout(params, seeds, variant_leaves, home_qpos) -> EngineResult``
+    (:class:`~quadgait.engines.common.EngineResult`; its step counts int32, -1: did not happen).
 
     The whole batch on one device; :func:`simulate` splits it over the CPU cores
     (:mod:`quadgait.devices`).
@@ -438,8 +420,7 @@ def _batched_rollout(body: Body, config: SimConfig, variant_keys: tuple[int, ...
             return (s, buf), None
 
         (state, rec), _ = jax.lax.scan(block, (state, buffer), jnp.arange(blocks))
-        mass = jnp.sum(env.model.body_mass)
-        return rec, state.fell_step, state.diverged_step, state.work, mass
+        return EngineResult(rec, state.fell_step, state.diverged_step, state.work, jnp.sum(env.model.body_mass))
 
     return jax.vmap(one)
 

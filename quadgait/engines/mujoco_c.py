@@ -44,17 +44,19 @@ from quadgait.body import Body, variant_model
 from quadgait.engines.common import (
     CONTACT_FORCE_MIN,
     DIVERGED_SPEED,
+    EngineResult,
     Recording,
-    lowest_corner,
+    fallen,
+    finite_sets,
+    record_sample,
     solver_options,
     trunk_box,
-    trunk_up_row,
 )
 from quadgait.errors import BodyError, ConfigError
 from quadgait.model import cpg
 from quadgait.model.controller import Sensors, make_controller, per_set
 from quadgait.model.params import Params
-from quadgait.model.profile import Profile, values_at
+from quadgait.model.profile import Profile, values_over
 
 __all__ = ["engine_model", "run", "FOOT_SITE_SCALE", "SENSORS"]
 
@@ -104,7 +106,11 @@ def engine_model(body: Body) -> mujoco.MjModel:
     return m
 
 
-def _sensor_columns(body: Body) -> tuple[np.ndarray, int, np.ndarray]:
+# Steps whose profile values are evaluated at once (quadgait.model.profile.values_over): a few MB per block.
+PROFILE_BLOCK = 256
+
+
+def sensor_columns(body: Body) -> tuple[np.ndarray, int, np.ndarray]:
     """Columns of sensordata: feet [4], trunk, knee forces [4] (the engine's sensors follow the model's own)."""
     first = body.mj_model.nsensordata
     return first + np.arange(4), first + 4, first + 5 + np.arange(4)
@@ -159,7 +165,7 @@ def _start_states(models: list[mujoco.MjModel], home: np.ndarray) -> np.ndarray:
     return out
 
 
-def _initial_cpg(seeds: np.ndarray, start: str) -> cpg.CPGState:
+def initial_cpg(seeds: np.ndarray, start: str) -> cpg.CPGState:
     """The same start states as the MJX engine (jax.random from each seed), as float64 [B, 4]."""
     with jax.default_device(jax.devices("cpu")[0]):
         states = jax.vmap(lambda s: cpg.initial_state(jax.random.key(s), start))(np.asarray(seeds, np.uint32))
@@ -189,7 +195,7 @@ def run(body: Body, config: Any, params: Params, seeds: np.ndarray, body_values:
     size = int(seeds.shape[0])
     models = _models(body, config, body_values, size)
     state = _start_states(models, np.asarray(home, np.float64))
-    c0 = _initial_cpg(seeds, config.start)
+    c0 = initial_cpg(seeds, config.start)
     fields = per_set(params)
     n = max(1, min(threads or _cores(), size))
     bounds = np.linspace(0, size, n + 1).astype(int)
@@ -208,7 +214,7 @@ def run(body: Body, config: Any, params: Params, seeds: np.ndarray, body_values:
     recording = Recording(*(np.concatenate([r[0][k] for r in results]) for k in range(len(Recording._fields))))
     fell, div, work = (np.concatenate([r[i] for r in results]) for i in (1, 2, 3))
     mass = np.asarray([float(np.sum(m.body_mass)) for m in models])
-    return recording, fell, div, work, mass
+    return EngineResult(recording, fell, div, work, mass)
 
 
 def _run_part(body: Body, config: Any, params: Params, c: cpg.CPGState, models: list[mujoco.MjModel],
@@ -222,7 +228,7 @@ def _run_part(body: Body, config: Any, params: Params, c: cpg.CPGState, models: 
     nq, nv, nu = m0.nq, m0.nv, m0.nu
     qpos_at = mujoco.mj_stateSize(m0, mujoco.mjtState.mjSTATE_TIME)
     qvel_at = qpos_at + nq
-    foot_cols, trunk_col, knee_cols = _sensor_columns(body)
+    foot_cols, trunk_col, knee_cols = sensor_columns(body)
 
     state = np.ascontiguousarray(state)
     nxt = np.empty_like(state)
@@ -232,6 +238,7 @@ def _run_part(body: Body, config: Any, params: Params, c: cpg.CPGState, models: 
     options = dict(start=config.start, integrator=config.cpg_integrator, substeps=config.cpg_substeps,
                    swing_rule=config.swing_rule)
     controller = make_controller(params, **options)
+    step_params = params  # a profile's values replace them at every step
     load = np.zeros((size, 4))  # the first update reads zero loads, as in the MJX engine
     feet = np.zeros((size, 4))
     fell_step = np.full(size, -1, np.int64)
@@ -258,10 +265,12 @@ def _run_part(body: Body, config: Any, params: Params, c: cpg.CPGState, models: 
             dtheta, dlength = state[:, hip_v], state[:, knee_v]
             sensors = Sensors(state[:, hip_q], dtheta, state[:, knee_q], dlength, load)
             if profile is not None:  # the parameters at this update's time (quadgait.model.profile)
-                now = values_at(profile, (n - 1) * dt)
-                controller = make_controller(dataclasses.replace(
-                    params, **{k: np.repeat(v[:, None], 4, axis=1) for k, v in now.items()}), **options)
-            c_new, command = controller.apply(c, sensors, dt)  # Eqs. (1)-(10), feed2
+                j = (n - 1) % PROFILE_BLOCK
+                if j == 0:  # the next block of steps' values at once, [T, B, 4] per parameter
+                    ts = np.arange(n - 1, min(n - 1 + PROFILE_BLOCK, total)) * dt
+                    block = {k: np.repeat(v[:, :, None], 4, axis=2) for k, v in values_over(profile, ts).items()}
+                step_params = dataclasses.replace(params, **{k: v[j] for k, v in block.items()})
+            c_new, command = controller.apply(c, sensors, dt, step_params)  # Eqs. (1)-(10), feed2
             tau, force = command.hip_torque, command.knee_force
             ctrl[:, 0, hip_a] = tau
             ctrl[:, 0, knee_a] = force
@@ -269,18 +278,15 @@ def _run_part(body: Body, config: Any, params: Params, c: cpg.CPGState, models: 
                          initial_warmstart=warm if config.warmstart else None, state=nxt, sensordata=sensordata)
             feet_new = sensordata[:, foot_cols]
             load_new = np.maximum(sensordata[:, knee_cols], 0.0) if config.load_signal == "knee_axial" else feet_new
-            # Finite state, CPG and loads, and no joint past DIVERGED_SPEED: first for the whole part
-            # at once (a sum of finite numbers of these sizes is finite, NaN and inf propagate into
-            # it; a NaN speed fails the bound), set by set only when that fails.
-            total = float(nxt.sum()) + float(load_new.sum()) + sum(float(x.sum()) for x in c_new)
+            # The fault rule (finite state, CPG and loads, no joint past DIVERGED_SPEED): first for the
+            # whole part at once (a sum of finite numbers of these sizes is finite, NaN and inf
+            # propagate into it; a NaN speed fails the bound), set by set only when that fails.
+            checksum = float(nxt.sum()) + float(load_new.sum()) + sum(float(x.sum()) for x in c_new)
             speeds = nxt[:, qvel]
-            if math.isfinite(total) and max(-float(speeds.min()), float(speeds.max())) < DIVERGED_SPEED:
+            if math.isfinite(checksum) and max(-float(speeds.min()), float(speeds.max())) < DIVERGED_SPEED:
                 finite = all_finite
             else:
-                per_set = nxt.sum(axis=1) + load_new.sum(axis=1)
-                for x in c_new:
-                    per_set += x.sum(axis=1)
-                finite = np.isfinite(per_set) & (np.abs(speeds).max(axis=1) < DIVERGED_SPEED)
+                finite = finite_sets((nxt, load_new, *c_new), speeds, np)
             # Faults stay local: a non-finite set keeps its last finite state (and is flagged).
             bad = ~finite
             any_bad = bad.any()
@@ -303,25 +309,15 @@ def _run_part(body: Body, config: Any, params: Params, c: cpg.CPGState, models: 
             state, nxt = nxt, state
             c, feet, load = c_new, feet_new.copy(), load_new.copy()
             qpos = state[:, qpos_at:qpos_at + nq]
-            quat = qpos[:, 3:7]
-            up = trunk_up_row(quat)  # world z of the trunk's x, y, z axes; [2] is the tilt's cosine
             on_floor = sensordata[:, trunk_col] > CONTACT_FORCE_MIN
             if any_bad:
                 on_floor &= finite
-            if box is not None:  # the box's lowest corner after the step, as the MJX engine tests it
-                on_floor |= lowest_corner(qpos[:, 2], up, *box) <= 0.0
-            fallen = (qpos[:, 2] < config.fall_height) | (up[2] < cos_tilt) | on_floor
-            fell_step[fallen & (fell_step < 0)] = n
+            down = fallen(qpos[:, 2], qpos[:, 3:7], on_floor, box, config.fall_height, cos_tilt)  # the fall rule
+            fell_step[down & (fell_step < 0)] = n
             if n > pre and (n - pre) % every == 0:
                 k = (n - pre) // every - 1
-                rec["contact"][k] = feet > CONTACT_FORCE_MIN
-                rec["swing"][k] = cpg.in_swing(c, np, config.swing_rule)
-                rec["load"][k] = load
-                rec["trunk_pos"][k] = qpos[:, 0:3]
-                rec["trunk_quat"][k] = quat
-                rec["hip_angle"][k] = state[:, hip_q]
-                if config.record_qpos:
-                    rec["qpos"][k] = qpos
+                for name, value in record_sample(feet, c, load, qpos, state[:, hip_q], config, np).items():
+                    rec[name][k] = value  # the record rule
     recording = Recording(**{k: np.ascontiguousarray(np.swapaxes(v, 0, 1)) for k, v in rec.items()})
     return recording, fell_step, div_step, work_legs.sum(axis=1) * dt
 

@@ -113,8 +113,7 @@ def simulate(
                                {k: np.repeat(v, profile.times.shape[1]) for k, v in body_values.items()})
     start = time.perf_counter()
     if config.engine == "mujoco":
-        rec, fell_step, div_step, work, mass = mujoco_c.run(base, config, p, seed_arr, body_values, home,
-                                                            profile=profile)
+        result = mujoco_c.run(base, config, p, seed_arr, body_values, home, profile=profile)
     else:
         runner = _compiled(base, config, keys)
         args = (p, seed_arr, leaves, np.asarray(home, np.float32))
@@ -123,21 +122,21 @@ def simulate(
                                    {k: v.astype(np.float32) for k, v in profile.values.items()}),)
         _, part, _ = devices.layout(size)
         single, parallel = runner.calls(jax.tree_util.tree_map(lambda x: x[:part], args))
-        rec, fell_step, div_step, work, mass = devices.map_batch(single, parallel, args, size)
+        result = devices.map_batch(single, parallel, args, size)
     wall = time.perf_counter() - start
     pre, every, samples = config.steps(base)
     dt = config.timestep(base)
-    fell_step, div_step = np.asarray(fell_step, np.int64), np.asarray(div_step, np.int64)
+    fell_step, div_step = np.asarray(result.fell_step, np.int64), np.asarray(result.diverged_step, np.int64)
     return Rollout(
         params=p,
         seeds=seed_arr,
-        recording=rec,
+        recording=result.recording,
         fell=fell_step >= 0,
         fell_time=np.where(fell_step >= 0, fell_step * dt, np.nan),
         diverged=div_step >= 0,
         diverged_time=np.where(div_step >= 0, div_step * dt, np.nan),
-        work=np.asarray(work, np.float64),
-        mass=np.asarray(mass, np.float64),
+        work=np.asarray(result.work, np.float64),
+        mass=np.asarray(result.mass, np.float64),
         record_dt=every * dt,
         record_start=(pre + every) * dt,
         config=config,

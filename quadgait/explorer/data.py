@@ -39,6 +39,7 @@ from quadgait.explorer.modules import (
     ExploreError,
     _atlas,
     _body,
+    _cells,
     _gait,
     _heatmap,
     _params,
@@ -50,10 +51,10 @@ from quadgait.explorer.modules import (
     setting,
 )
 
-__all__ = ["ExploreError", "Run", "open_run", "payload", "sweep_map", "card_frame", "KINDS"]
-
-KINDS = ("sweep", "atlas", "ramp")
+KINDS = ("sweep", "atlas", "ramp")  # the run directories the page reads
 SIG = 6  # significant digits of the measures the page and its CSV hold (parameters are kept exact)
+
+__all__ = ["ExploreError", "Run", "open_run", "payload", "sweep_map", "card_frame", "KINDS"]
 
 
 # --- runs ---------------------------------------------------------------------------------
@@ -187,11 +188,11 @@ def _label(column: str) -> str:
 
 
 def _axis_json(axis) -> dict[str, Any]:
-    hm = _heatmap()
+    hm, hc = _heatmap(), _cells()
     values = [v if not isinstance(v, (float, np.floating)) else float(v) for v in axis.values]
     return {
         "column": axis.col, "label": axis.label, "short": _short(axis.col), "numeric": bool(axis.numeric),
-        "values": values, "text": [hm._fmt(v) for v in axis.values],
+        "values": values, "text": [hc.format_value(v) for v in axis.values],
         "positions": [float(p) for p in axis.positions], "edges": [float(e) for e in axis.edges],
         "log": bool(axis.log), "explicit_ticks": bool(len(axis) <= hm.MAX_TICKS or not axis.numeric),
     }
@@ -201,16 +202,16 @@ def sweep_map(table, x: str, y: str | None) -> dict[str, Any]:
     """The map of a sweep over columns ``x`` and ``y`` (``y`` None: a profile along ``x``), for both gait
     sources, as :func:`quadgait.heatmap.heatmap` and :func:`~quadgait.heatmap.profile` draw them; and the
     map cell of every row (-1: a row with no value on an axis)."""
-    hm = _heatmap()
+    hm, hc = _heatmap(), _cells()
     gait = _gait()
     keys = [x] if y is None else [x, y]
-    works = {s: hm._work(table, keys, s) for s in gait.GAIT_SOURCES if s == "footfall" or "cpg_gait" in table}
+    works = {s: hc.work_table(table, keys, s) for s in gait.GAIT_SOURCES if s == "footfall" or "cpg_gait" in table}
     w = works["footfall"]
-    X = hm._Axis(x, w[x])
-    Y = hm._Axis(y, w[y]) if y is not None else None
+    X = hc.Axis(x, w[x])
+    Y = hc.Axis(y, w[y]) if y is not None else None
     nx = len(X)
     index_keys = [x] if y is None else [y, x]
-    aggs = {s: hm._aggregate(wk, index_keys) for s, wk in works.items()}
+    aggs = {s: hc.aggregate(wk, index_keys) for s, wk in works.items()}
     base = aggs["footfall"]
     if y is None:
         ix = X.index(base.index)
@@ -224,13 +225,13 @@ def sweep_map(table, x: str, y: str | None) -> dict[str, Any]:
     kx = X.index(w[x]) if len(w) else np.array([], int)
     ky = Y.index(w[y]) if (y is not None and len(w)) else np.zeros(len(kx), int)
     row_cell[w.index.to_numpy()] = ky * nx + kx
-    moving = w[w[hm._GAIT] != "fell"]
+    moving = w[w[hc.GAIT_COLUMN] != "fell"]
     froude = (moving.groupby(index_keys)["froude"].mean().reindex(base.index)
               if "froude" in w.columns else None)
     # A cell's representative: its first set (by set_id) that shows the cell's footfall gait.
     first: dict[int, int] = {}
     cell_gait = dict(zip(cell_ids, base["gait"]))
-    gaits_w = w[hm._GAIT].to_numpy(object)
+    gaits_w = w[hc.GAIT_COLUMN].to_numpy(object)
     order = np.argsort(table["set_id"].to_numpy()[w.index.to_numpy()], kind="stable")
     wi = w.index.to_numpy()
     for j in order:
@@ -260,7 +261,7 @@ def sweep_map(table, x: str, y: str | None) -> dict[str, Any]:
         agg = agg.reindex(base.index)
         names = [g for g in gait.GAIT_NAMES if g in set(agg["gait"].dropna())]
         code = {g: i for i, g in enumerate(names)}
-        notes = hm._aggregation_notes(works[s], keys)
+        notes = hc.aggregation_notes(works[s], keys)
         has_speed = bool(agg["speed"].notna().any())
         scatter = bool(Y is not None and X.numeric and Y.numeric and nx * len(Y) > 64
                        and len(base) < 0.5 * nx * len(Y))
@@ -280,7 +281,7 @@ def sweep_map(table, x: str, y: str | None) -> dict[str, Any]:
         if Y is not None and has_speed and not numbers and not scatter:
             grid = np.full((len(Y), nx), np.nan)
             grid[iy, ix] = agg["speed"].to_numpy(np.float64)
-            lv = hm._levels(grid)
+            lv = hc.contour_levels(grid)
             if lv is not None and nx > 1 and len(Y) > 1:
                 contours = contour_lines(Y.positions, X.positions, grid, lv)
         sources[s] = {

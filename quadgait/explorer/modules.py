@@ -48,6 +48,12 @@ def _heatmap():
     return heatmap
 
 
+def _cells():
+    from quadgait.viz import cells
+
+    return cells
+
+
 def _plot():
     from quadgait.viz import plot
 

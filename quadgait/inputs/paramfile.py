@@ -2,8 +2,11 @@
 
 Format: model parameters in a ``[params]`` table (or at the top level), names in either
 spelling (readable or the paper's symbol); optional ``[body]`` table of body
-parameters; anything else (for example a ``[meta]`` table written by search) is kept
-but not applied::
+parameters; an optional ``[meta]`` table, of which the run settings of :data:`META_SETTINGS`
+(how to show the file's gait: its seed, engine, duration, window, ...) are applied by ``run``,
+``render`` and ``sweep --params`` where the command line leaves them at their defaults
+(:func:`read_settings`); the rest of ``[meta]`` (what search or the gallery noted) is kept but
+not applied::
 
     [params]
     k2 = 0.05
@@ -25,9 +28,13 @@ import tomli_w
 from quadgait.body import BODY_PARAMETERS
 from quadgait.errors import ParameterError
 from quadgait.model.params import resolve_name
-from quadgait.resources import find
+from quadgait.resources import bundled_like, find
 
-__all__ = ["read_params", "write_params", "read_toml"]
+__all__ = ["read_params", "read_settings", "write_params", "read_toml", "META_SETTINGS"]
+
+# The run settings a parameter file's [meta] may name, with their types.
+META_SETTINGS: dict[str, type] = {"seed": int, "engine": str, "duration": float, "window": float, "start": str,
+                                  "load_signal": str, "swing_rule": str}
 
 
 def read_toml(path: str | Path, what: str, error: type[Exception] = ParameterError) -> dict[str, Any]:
@@ -39,7 +46,9 @@ def read_toml(path: str | Path, what: str, error: type[Exception] = ParameterErr
     try:
         return tomllib.loads(p.read_text())
     except OSError as e:
-        raise error(f"cannot read {what} {str(p)!r}: {e.strerror}") from None
+        like = bundled_like(path) if isinstance(e, FileNotFoundError) else []
+        hint = f"; bundled: {', '.join(like)}" if like else ""
+        raise error(f"cannot read {what} {str(p)!r}: {e.strerror}{hint}") from None
     except tomllib.TOMLDecodeError as e:
         raise error(f"{what} {str(p)!r} is not valid TOML: {e}") from None
 
@@ -64,6 +73,29 @@ def read_params(path: str | Path) -> tuple[dict[str, float], dict[str, float]]:
             )
         body_values[name] = _number(p, name, value)
     return params, body_values
+
+
+def read_settings(path: str | Path) -> dict[str, Any]:
+    """The run settings (:data:`META_SETTINGS`) named in a parameter file's ``[meta]`` table, type-checked."""
+    p = find(path)
+    meta = read_toml(p, "parameter file").get("meta", {})
+    if not isinstance(meta, Mapping):
+        raise ParameterError(f"parameter file {str(p)!r}: [meta] must be a table")
+    out: dict[str, Any] = {}
+    for name, kind in META_SETTINGS.items():
+        if name not in meta:
+            continue
+        value = meta[name]
+        if kind is str:
+            ok = isinstance(value, str)
+        elif kind is int:
+            ok = isinstance(value, int) and not isinstance(value, bool)
+        else:
+            ok = isinstance(value, (int, float)) and not isinstance(value, bool)
+        if not ok:
+            raise ParameterError(f"parameter file {str(p)!r}: [meta] {name} must be a {kind.__name__}, got {value!r}")
+        out[name] = kind(value)
+    return out
 
 
 def _number(path: Path, name: str, value: Any) -> float:

@@ -2,7 +2,9 @@
 
 :func:`make_controller` returns a :class:`Controller` ``(init, apply)`` in the style of
 optax's ``GradientTransformation``: ``init(key) -> CPGState`` draws a start state,
-``apply(state, sensors, dt) -> (state, Command)`` is one control update:
+``apply(state, sensors, dt, params=None) -> (state, Command)`` is one control update with
+``params`` (the controller's own when None; an engine passes a profile's values of this step
+instead of building a new controller):
 
 1. hip feedback feed1 = +/- k1 (theta - theta_0) (Eq. 10) and loading feedback
    feed2_f = -k2 N (main-text Eq. 1; docs/model.md, reading 5), from ``sensors``;
@@ -52,21 +54,22 @@ class Command(NamedTuple):
 
 
 class Controller(NamedTuple):
-    """A pair of pure functions: ``init(key) -> CPGState``, ``apply(state, sensors, dt) -> (state, Command)``."""
+    """A pair of pure functions: ``init(key) -> CPGState``, ``apply(state, sensors, dt, params=None) -> (state, Command)``."""
 
     init: Callable[[jax.Array], cpg.CPGState]
-    apply: Callable[[cpg.CPGState, Sensors, float], tuple[cpg.CPGState, Command]]
+    apply: Callable[..., tuple[cpg.CPGState, Command]]
 
 
 def make_controller(
-    params: Params,
+    params: Params | None = None,
     *,
     start: str = _choices.CPG_START,
     integrator: str = _choices.CPG_INTEGRATOR,
     substeps: int = 1,
     swing_rule: str = _choices.SWING_RULE,
 ) -> Controller:
-    """The controller for ``params`` (Table 1 fields: scalars, or [B, 4] arrays for a NumPy batch, :func:`per_set`).
+    """The controller with default parameters ``params`` (Table 1 fields: scalars, or [B, 4] arrays for a
+    NumPy batch, :func:`per_set`; None: ``apply`` must be given them).
 
     ``start`` is the CPG start of ``init`` (:func:`quadgait.model.cpg.initial_state`);
     ``integrator`` and ``substeps`` how ``apply`` advances the CPG over one control step
@@ -81,7 +84,13 @@ def make_controller(
     def init(key: jax.Array) -> cpg.CPGState:
         return cpg.initial_state(key, start)
 
-    def apply(state: cpg.CPGState, sensors: Sensors, dt: float) -> tuple[cpg.CPGState, Command]:
+    default = params
+
+    def apply(state: cpg.CPGState, sensors: Sensors, dt: float, params: Params | None = None
+              ) -> tuple[cpg.CPGState, Command]:
+        params = default if params is None else params
+        if params is None:
+            raise ValueError("this controller was made without parameters: pass them to apply")
         xp = cpg.namespace(state, sensors, params)  # jax.numpy if any of them is JAX (or traced), else NumPy
         theta, dtheta = sensors.hip_angle, sensors.hip_velocity
         feed_e, feed1_f = control.hip_feedback(params, theta)  # Eq. (10)

@@ -115,14 +115,8 @@ def _inputs(state: CPGState, params: Params, feed_extensor: Any, feed_flexor: An
     return drive_e, drive_f, y_e, y_f
 
 
-def derivatives(
-    state: CPGState,
-    params: Params,
-    feed_extensor: Any,
-    feed_flexor: Any,
-    literal_sign: bool = False,
-    xp: Any = None,
-) -> CPGState:
+def derivatives(state: CPGState, params: Params, feed_extensor: Any, feed_flexor: Any, literal_sign: bool = False,
+                xp: Any = None) -> CPGState:
     """Time derivatives of the network, Eqs. (1)-(7).
 
     docs/model.md, reading 2 (signs): the coupling enters as ``+sum_j (p_ij y_j + q_ij y'_j)``,
@@ -141,15 +135,8 @@ def derivatives(
     return CPGState(du_e, du_f, dv_e, dv_f)
 
 
-def euler_step(
-    state: CPGState,
-    params: Params,
-    feed_extensor: Any,
-    feed_flexor: Any,
-    dt: float,
-    literal_sign: bool = False,
-    xp: Any = None,
-) -> CPGState:
+def euler_step(state: CPGState, params: Params, feed_extensor: Any, feed_flexor: Any, dt: float,
+               literal_sign: bool = False, xp: Any = None) -> CPGState:
     """One explicit Euler step of Eqs. (1)-(7) (the physics uses Euler at the same dt)."""
     d = derivatives(state, params, feed_extensor, feed_flexor, literal_sign, xp)
     return CPGState(*(x + dt * dx for x, dx in zip(state, d)))

@@ -22,7 +22,7 @@ import numpy as np
 
 from quadgait.errors import ParameterError
 
-__all__ = ["Profile", "values_at", "validate_profile", "fold_constant", "at_knots"]
+__all__ = ["Profile", "values_at", "values_over", "validate_profile", "fold_constant", "at_knots"]
 
 
 class Profile(NamedTuple):
@@ -72,19 +72,29 @@ def values_at(profile: Profile, t: Any, xp: Any = np) -> dict[str, Any]:
     NumPy (``xp=np``): ``times`` [B, K], ``t`` a scalar -> {name: [B]}, all sets at once.
     JAX (``xp=jax.numpy``): one set's ``times`` [K], ``t`` a scalar -> {name: scalar} (vmap it).
     """
-    times = profile.times
     if xp is np:
-        B, K = times.shape
-        if K == 1:
-            return {n: v[:, 0] for n, v in profile.values.items()}
-        # Segment k holds times[k] <= t < times[k + 1]; before the first knot and after the last the value holds.
-        k = np.clip((times <= t).sum(axis=1) - 1, 0, K - 2)
-        rows = np.arange(B)
-        t0, t1 = times[rows, k], times[rows, k + 1]
-        span = t1 - t0
-        w = np.clip(np.divide(t - t0, span, out=np.zeros(B), where=span > 0), 0.0, 1.0)
-        return {n: v[rows, k] + w * (v[rows, k + 1] - v[rows, k]) for n, v in profile.values.items()}
-    return {n: xp.interp(t, times, v) for n, v in profile.values.items()}
+        return {n: v[0] for n, v in values_over(profile, np.asarray([t], np.float64)).items()}
+    return {n: xp.interp(t, profile.times, v) for n, v in profile.values.items()}
+
+
+def values_over(profile: Profile, ts: np.ndarray) -> dict[str, np.ndarray]:
+    """Each profiled parameter at each of the times ``ts`` [T] (NumPy; ``times`` [B, K]) -> {name: [T, B]}.
+
+    The same numbers as :func:`values_at` at each time (it is this with one time); an engine
+    evaluates a block of steps at once.
+    """
+    times = profile.times
+    B, K = times.shape
+    if K == 1:
+        return {n: np.broadcast_to(v[:, 0], (len(ts), B)) for n, v in profile.values.items()}
+    t = np.asarray(ts, np.float64)[:, None]  # [T, 1]
+    # Segment k holds times[k] <= t < times[k + 1]; before the first knot and after the last the value holds.
+    k = np.clip((times[None, :, :] <= t[:, :, None]).sum(axis=2) - 1, 0, K - 2)  # [T, B]
+    rows = np.arange(B)[None, :]
+    t0, t1 = times[rows, k], times[rows, k + 1]
+    span = t1 - t0
+    w = np.clip(np.divide(t - t0, span, out=np.zeros(span.shape), where=span > 0), 0.0, 1.0)
+    return {n: v[rows, k] + w * (v[rows, k + 1] - v[rows, k]) for n, v in profile.values.items()}
 
 
 def fold_constant(params, profile: Profile):

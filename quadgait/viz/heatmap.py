@@ -8,29 +8,27 @@ name, optional body-parameter and ``speed_command`` columns, and the gait fields
 - :func:`heatmap`: cells on the (x, y) grid of distinct values, coloured by the most
   common gait of the rows in each cell (:data:`quadgait.viz.plot.GAIT_COLORS`), with the
   mean speed as numbers in the cells (small grids) or labelled contour lines (large
-  grids). A third varied column is drawn as small multiples (``facet``), fixed at its
-  nearest value (``select``) or aggregated over (the title says so).
-- :func:`profile`: gait and speed along one axis.
+  grids), and the cells that fell labelled so. A third varied column is drawn as small
+  multiples (``facet``), fixed at its nearest value (``select``) or aggregated over (the
+  title says so).
+- :func:`profile`: gait and speed along one axis, one series or one per value of a
+  second column (``by``).
 - :func:`varied_columns`: which columns of a frame take more than one value.
 
-Rules shared by both plots:
+Read at a glance: a tie of gaits (as many rows of each) is drawn as a split marker and a
+split band, one wedge per tied gait, not as the gait that wins the tie order; the series of
+a profile lie side by side at each x so that none hides another; numbers are black or white,
+whichever contrasts more with their cell (WCAG relative luminance); a contour label that
+would overlap another or leave the axes is dropped (the line stays whole there); a cell's
+stutter mark sits at its centre (under its number), the disagreement cross in its upper
+left corner.
 
-- Columns are named by readable name or paper symbol (``"k2"``, ``"s"``, ``"T_r"``,
-  resolved with :func:`quadgait.model.params.resolve_name`); body parameters, ``speed_command``
-  and any other column of the frame are used as they are.
-- ``gait_source="footfall"`` (default) plots the footfall gait (column ``gait``),
-  ``"cpg"`` the CPG's neural gait (``cpg_gait``); the title says which.
-- A row flagged ``fell`` or ``diverged`` counts as gait ``fell``.
-- The gait of a cell is the mode over its rows (replicate seeds and every column not
-  plotted); ties go to the gait first in :data:`quadgait.analysis.gait.GAIT_NAMES` (named gaits
-  before ``standing``, ``irregular`` and ``fell``).
-- The speed of a cell is the mean ``speed_mps`` of its rows that did not fall (m/s);
-  NaN when all fell.
-- Parameter values are compared as float32 shortest decimals (as the simulator holds
-  them), so 0.04 and float32(0.04) are one grid value.
-- A numeric axis is drawn at its true values with cell edges at the midpoints between
-  neighbours (non-uniform grids are fine); a positive axis spaced geometrically over a
-  decade or more is drawn on a log scale. Text columns are categorical.
+This module draws; how rows become cells (column names and symbols, the two gait
+sources, fell rows, the mode gait and mean speed of a cell, float32 grid keys, axis
+edges and log scales) is :mod:`quadgait.viz.cells`, shared with the explorer page so
+that both show the same cells. :func:`resolve_column`, :func:`axis_label` and
+:func:`varied_columns` are re-exported from there. ``gait_source`` is one of
+:data:`GAIT_SOURCES` (``"footfall"``, the default, or ``"cpg"``); the title says which.
 
 Only ``matplotlib.figure.Figure`` objects are used (no pyplot state), so this works
 headless and in parallel.
@@ -39,8 +37,8 @@ headless and in parallel.
 from __future__ import annotations
 
 import math
-import re
-from collections.abc import Iterable, Mapping
+from collections import defaultdict
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -49,21 +47,33 @@ import pandas as pd
 from matplotlib.colors import BoundaryNorm, ListedColormap, to_rgba
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
+from matplotlib.markers import MarkerStyle
 from matplotlib.patches import Patch
-from matplotlib.ticker import MaxNLocator, NullLocator
+from matplotlib.path import Path as MplPath
+from matplotlib.ticker import NullLocator
+from matplotlib.transforms import Affine2D, offset_copy
 
-from quadgait.analysis.gait import GAIT_NAMES, GAIT_SOURCES, source_columns
-from quadgait.body import BODY_PARAMETERS
-from quadgait.errors import ParameterError, QuadgaitError
-from quadgait.model.params import PARAMETER_INFO, resolve_name
+from quadgait.analysis.gait import GAIT_NAMES, GAIT_SOURCES
+from quadgait.errors import QuadgaitError
+from quadgait.viz.cells import (
+    SPEED_COMMAND,
+    Axis,
+    aggregate,
+    aggregation_notes,
+    axis_label,
+    contour_levels,
+    format_value,
+    resolve_column,
+    select_rows,
+    short_name,
+    varied_columns,
+    work_table,
+)
 from quadgait.viz.plot import GAIT_COLORS
 
-__all__ = ["heatmap", "profile", "varied_columns", "resolve_column", "axis_label"]
+__all__ = ["heatmap", "profile", "varied_columns", "resolve_column", "axis_label", "GAIT_SOURCES"]
 
-SPEED_COMMAND = "speed_command"
 ANNOTATE = ("speed", "none")
-_OTHER = "_other_gait"
-_FLAGGED = "_contact_flag"
 MARK_COLOR = "#d62728"
 SUFFIXES = (".png", ".svg", ".pdf")
 # Per-cell speed numbers up to this many distinct values on each axis, contours beyond.
@@ -71,141 +81,14 @@ MAX_ANNOTATED = 12
 # Explicit ticks at every value up to this many distinct values.
 MAX_TICKS = 12
 MAX_FACETS = 48
-_OTHER_UNITS = {"speed_mps": "m/s", "stride_period": "s", SPEED_COMMAND: "m/s"}
-_GAIT = "_gait"
+MAX_SERIES = 8
+# The line of each series of a profile (by=), in order.
+_DASHES = ("-", "--", ":", "-.", (0, (6, 2)), (0, (3, 1, 1, 1, 1, 1)), (0, (1, 3)), (0, (8, 2, 2, 2)))
+LABEL_FORMAT = "%.2f"
+LABEL_SIZE = 7
 
 
-# --- names and labels ------------------------------------------------------------
-
-
-def _sweep_axes(df: pd.DataFrame) -> list[str]:
-    """The columns of df that can be sweep axes (model, body parameters, speed_command)."""
-    return [c for c in df.columns
-            if c in PARAMETER_INFO or c in BODY_PARAMETERS or c == SPEED_COMMAND]
-
-
-def resolve_column(df: pd.DataFrame, name: str) -> str:
-    """The column of ``df`` that ``name`` means: a column as named, else a parameter symbol.
-
-    ``resolve_column(df, "k2") == "load_feedback_gain"``. Raises :class:`QuadgaitError`
-    naming ``name`` when it is neither a column nor a parameter, or when the parameter
-    is not a column of ``df``.
-    """
-    if not isinstance(name, str) or not name.strip():
-        raise QuadgaitError(f"a column name must be a non-empty string, got {name!r}")
-    if name in df.columns:
-        return name
-    folded = [c for c in df.columns if isinstance(c, str) and c.lower() == name.strip().lower()]
-    if len(folded) == 1:
-        return folded[0]
-    if name.strip() == "speed" and "speed_command" in df.columns:
-        return "speed_command"  # the sweep axis `speed` is stored as speed_command
-    try:
-        field = resolve_name(name)
-    except ParameterError:
-        field = None
-    present = ", ".join(_sweep_axes(df)) or "none"
-    if field is not None:
-        if field in df.columns:
-            return field
-        raise QuadgaitError(
-            f"column {name!r} (parameter {field}) is not in the sweep result; "
-            f"parameter columns present: {present}")
-    raise QuadgaitError(
-        f"unknown column {name!r}: not a column of the sweep result, a model parameter "
-        f"or a body parameter; parameter columns present: {present}")
-
-
-def _unit(col: str) -> str | None:
-    if col in PARAMETER_INFO:
-        unit = PARAMETER_INFO[col].unit
-        return None if unit == "1" else unit
-    if col in BODY_PARAMETERS:
-        m = re.search(r"\(([^)]*)\)", BODY_PARAMETERS[col])
-        return m.group(1) if m else None
-    return _OTHER_UNITS.get(col)
-
-
-def axis_label(col: str) -> str:
-    """``"k2 — load_feedback_gain (1/N)"`` for a parameter, ``"trunk_mass (kg)"`` for a body one."""
-    unit = _unit(col)
-    text = f"{PARAMETER_INFO[col].symbol} — {col}" if col in PARAMETER_INFO else col
-    return f"{text} ({unit})" if unit else text
-
-
-def _short(col: str) -> str:
-    return PARAMETER_INFO[col].symbol if col in PARAMETER_INFO else col
-
-
-def _fmt(v: Any) -> str:
-    if isinstance(v, (float, np.floating)):
-        return "nan" if not math.isfinite(v) else format(float(v), ".4g")
-    return str(v)
-
-
-# --- values ------------------------------------------------------------------------
-
-
-def _is_numeric(s: pd.Series) -> bool:
-    return pd.api.types.is_numeric_dtype(s) and not pd.api.types.is_bool_dtype(s)
-
-
-def _canon(s: pd.Series) -> pd.Series:
-    """Numeric columns as float32 shortest decimals (grid keys); others as strings."""
-    if _is_numeric(s):
-        if pd.api.types.is_integer_dtype(s):
-            return s
-        v = s.to_numpy(np.float64, na_value=np.nan)
-        ok = np.isfinite(v)
-        out = np.full(v.shape, np.nan)
-        if ok.any():
-            uniq, inv = np.unique(v[ok].astype(np.float32), return_inverse=True)
-            out[ok] = np.asarray([float(str(u)) for u in uniq])[inv]
-        return pd.Series(out, index=s.index, name=s.name)
-    return s.map(lambda v: v if v is None or (isinstance(v, float) and math.isnan(v)) else str(v))
-
-
-def varied_columns(df: pd.DataFrame, candidates: Iterable[str]) -> list[str]:
-    """The columns among ``candidates`` that take more than one value in ``df``.
-
-    Names in either spelling (``"k2"``); candidates that are not columns of ``df`` are
-    ignored. Values are compared as the grid compares them (float32 shortest decimals);
-    NaN counts as a value. Returned as column names, in the order given, without repeats.
-    """
-    out: list[str] = []
-    for name in candidates:
-        try:
-            col = resolve_column(df, name)
-        except QuadgaitError:
-            continue
-        if col not in out and _canon(df[col]).nunique(dropna=False) > 1:
-            out.append(col)
-    return out
-
-
-def _gaits(df: pd.DataFrame, column: str = "gait") -> pd.Series:
-    """The gait of each row (from ``column``); ``fell`` where the row is flagged fell or diverged."""
-    if column not in df.columns:
-        more = " (a result of quadgait < 0.3 has no neural gait: rerun the sweep)" if column == "cpg_gait" else ""
-        raise QuadgaitError(f"the sweep result has no {column!r} column{more}")
-    g = df[column].astype(object)
-    g = g.where(g.notna() & (g != ""), None)  # "": not analysed (e.g. no CPG phases given)
-    flagged = np.zeros(len(df), bool)
-    for flag in ("fell", "diverged"):
-        if flag in df.columns:
-            flagged |= df[flag].fillna(False).astype(bool).to_numpy()
-    g = g.where(~flagged, "fell")
-    unknown = sorted(set(g.dropna()) - set(GAIT_NAMES))
-    if unknown:
-        raise QuadgaitError(f"unknown gait name(s) in the {column!r} column: {', '.join(map(str, unknown))}")
-    return g
-
-
-def _source_column(gait_source: str) -> str:
-    """The column holding the gait of ``gait_source`` (quadgait.analysis.gait.GAIT_SOURCES)."""
-    if gait_source not in GAIT_SOURCES:
-        raise QuadgaitError(f"gait_source must be one of {', '.join(GAIT_SOURCES)}, got {gait_source!r}")
-    return source_columns(gait_source)["gait"]
+# --- figures -----------------------------------------------------------------------
 
 
 def _check_common(df: Any, path: Any) -> None:
@@ -217,195 +100,38 @@ def _check_common(df: Any, path: Any) -> None:
         raise QuadgaitError(f"cannot save a plot as {str(path)!r}: use a {', '.join(SUFFIXES)} file")
 
 
-def _apply_select(df: pd.DataFrame, select: Mapping[str, Any] | None,
-                  exclude: tuple[str | None, ...]) -> tuple[pd.DataFrame, list[str], list[str]]:
-    """Rows at the nearest value of each selected column; notes for the title."""
-    notes, used = [], []
-    if not select:
-        return df, notes, used
-    if not isinstance(select, Mapping):
-        raise QuadgaitError(f"select must be a mapping {{column: value}}, got {type(select).__name__}")
-    for name, value in select.items():
-        col = resolve_column(df, name)
-        if col in exclude:
-            raise QuadgaitError(f"cannot select on {col!r}: it is plotted (as an axis or facet)")
-        if col in used:
-            raise QuadgaitError(f"column {col!r} selected twice")
-        used.append(col)
-        keys = _canon(df[col])
-        if _is_numeric(df[col]):
-            try:
-                target = float(value)
-            except (TypeError, ValueError):
-                raise QuadgaitError(f"select {col!r}: {value!r} is not a number") from None
-            uniq = np.unique(keys.dropna().to_numpy(np.float64))
-            if not math.isfinite(target) or uniq.size == 0:
-                raise QuadgaitError(f"select {col!r}: no value near {value!r}")
-            nearest = float(uniq[np.argmin(np.abs(uniq - target))])
-            df = df[(keys == nearest).to_numpy()]
-            note = f"{_short(col)} = {_fmt(nearest)}"
-            if not math.isclose(nearest, target, rel_tol=1e-6, abs_tol=1e-12):
-                note += f" (nearest to {_fmt(target)})"
-        else:
-            df = df[(keys == str(value)).to_numpy()]
-            if len(df) == 0:
-                have = ", ".join(sorted(set(keys.dropna())))
-                raise QuadgaitError(f"select {col!r}: no rows with value {value!r}; values: {have}")
-            note = f"{_short(col)} = {value}"
-        notes.append(note)
-    return df, notes, used
+def _decorate(ax, axis: Axis, which: str, *, label: bool = True, ticklabels: bool = True,
+              limits: bool = True) -> None:
+    """Draw ``axis`` as the ``which`` ("x" or "y") axis of ``ax``: scale, limits (cell edges, else
+    the points' range), a tick at each value of a short or text axis, its label."""
+    mpl_axis = ax.xaxis if which == "x" else ax.yaxis
+    if axis.log:
+        (ax.set_xscale if which == "x" else ax.set_yscale)("log")
+    (ax.set_xlim if which == "x" else ax.set_ylim)(*axis.limits(limits))
+    if len(axis) <= MAX_TICKS or not axis.numeric:
+        text = [format_value(v) for v in axis.values]
+        kw = {}
+        if which == "x" and (len(axis) > 6 or max(map(len, text)) > 8):
+            kw = {"rotation": 45, "ha": "right", "rotation_mode": "anchor"}
+        (ax.set_xticks if which == "x" else ax.set_yticks)(axis.positions, text, **kw)
+        mpl_axis.set_minor_locator(NullLocator())
+    if not ticklabels:
+        ax.tick_params(axis=which, **{"labelbottom" if which == "x" else "labelleft": False})
+    if label:
+        (ax.set_xlabel if which == "x" else ax.set_ylabel)(axis.label)
 
 
-def _work(df: pd.DataFrame, cols: list[str], gait_source: str = "footfall") -> pd.DataFrame:
-    """A copy with canonical keys in ``cols``, the row gait (of ``gait_source``) in ``_gait``,
-    the other source's gait and the contact flag when the table has them; rows lacking a key
-    dropped."""
-    w = df.copy()
-    for c in cols:
-        w[c] = _canon(w[c])
-    w[_GAIT] = _gaits(w, _source_column(gait_source))
-    other = _source_column("cpg" if gait_source == "footfall" else "footfall")
-    if other in w.columns:
-        w[_OTHER] = _gaits(w, other)
-    if "gait_quality" in w.columns:
-        q = w["gait_quality"].fillna("").astype(str)
-        w[_FLAGGED] = q.str.contains("scuffing") | q.str.contains("stuttering")
-    w = w.dropna(subset=cols)
-    if len(w) == 0:
-        raise QuadgaitError(f"no rows with values in {', '.join(cols)}")
-    return w
+def _luminance(color: Any) -> float:
+    """WCAG 2 relative luminance of an sRGB colour."""
+    c = np.asarray(to_rgba(color)[:3])
+    c = np.where(c <= 0.03928, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+    return float(0.2126 * c[0] + 0.7152 * c[1] + 0.0722 * c[2])
 
 
-def _mode(rows: pd.DataFrame, keys: list[str], column: str) -> pd.Series:
-    counts = rows.groupby(keys + [column]).size().unstack(column, fill_value=0)
-    return counts[[g for g in GAIT_NAMES if g in counts.columns]].idxmax(axis=1)  # tie order
-
-
-def _aggregate(w: pd.DataFrame, keys: list[str]) -> pd.DataFrame:
-    """Per distinct key: mode gait, row count, agreement, mean and SD of non-fell speeds; with
-    both gaits, whether the two sources' mode gaits differ, and whether most rows' feet
-    scuff or stutter."""
-    rows = w.dropna(subset=[_GAIT])
-    counts = rows.groupby(keys + [_GAIT]).size().unstack(_GAIT, fill_value=0)
-    counts = counts[[g for g in GAIT_NAMES if g in counts.columns]]  # tie order
-    out = pd.DataFrame({"gait": counts.idxmax(axis=1), "n": counts.sum(axis=1)})
-    out["agreement"] = counts.max(axis=1) / out["n"]
-    out["differs"] = False
-    if _OTHER in rows.columns:
-        other = _mode(rows.dropna(subset=[_OTHER]), keys, _OTHER).reindex(out.index)
-        out["differs"] = (other.notna() & (other != out["gait"])).to_numpy()
-    out["flagged"] = False
-    if _FLAGGED in rows.columns:  # most of the cell's rows that did not fall
-        standing = rows[rows[_GAIT] != "fell"]
-        share = standing.groupby(keys)[_FLAGGED].mean().reindex(out.index)
-        out["flagged"] = (share > 0.5).fillna(False).to_numpy(bool)
-    if "speed_mps" in w.columns:
-        moving = rows[rows[_GAIT] != "fell"]
-        grouped = moving.groupby(keys)["speed_mps"]
-        out["speed"] = grouped.mean().reindex(out.index)
-        out["speed_sd"] = grouped.std(ddof=1).reindex(out.index)
-    else:
-        out["speed"] = np.nan
-        out["speed_sd"] = np.nan
-    return out
-
-
-def _aggregation_notes(w: pd.DataFrame, used: Iterable[str]) -> list[str]:
-    used = [c for c in used if c in w.columns]
-    others = varied_columns(w, [c for c in _sweep_axes(w) if c not in set(used)])
-    if used:
-        # A column that is a function of the plotted ones (e.g. the seven speed parameters
-        # of a speed-command axis) takes one value per cell: nothing is aggregated over it.
-        keys = [_canon(w[c]) for c in used]
-        others = [c for c in others if (_canon(w[c]).groupby(keys).nunique() > 1).any()]
-    if not others:
-        return []
-    what = ", ".join(f"{_short(c)} ({_canon(w[c]).nunique()} values)" for c in others)
-    return [f"aggregated over {what}: mode gait, mean speed"]
-
-
-# --- axes --------------------------------------------------------------------------
-
-
-def _geometric(v: np.ndarray) -> bool:
-    if v.size < 3 or v[0] <= 0 or v[-1] / v[0] < 10:
-        return False
-    lin, log = np.diff(v), np.diff(np.log(v))
-    return np.std(log) / np.mean(log) < np.std(lin) / np.mean(lin)
-
-
-class _Axis:
-    """One plotted axis: its distinct values, positions, cell edges and scale."""
-
-    def __init__(self, col: str, keys: pd.Series):
-        self.col = col
-        self.label = axis_label(col)
-        self.numeric = _is_numeric(keys)
-        if self.numeric:
-            self.values = np.unique(keys.dropna().to_numpy(np.float64))
-            self.positions = self.values
-        else:
-            self.values = np.asarray(sorted(set(keys.dropna())), dtype=object)
-            self.positions = np.arange(self.values.size, dtype=np.float64)
-        self.log = self.numeric and _geometric(self.values)
-        self.edges = self._edges()
-
-    def __len__(self) -> int:
-        return self.values.size
-
-    def _edges(self) -> np.ndarray:
-        p = self.positions
-        if p.size == 1:
-            half = 0.05 * abs(p[0]) if (self.numeric and p[0] != 0) else 0.5
-            return np.array([p[0] - half, p[0] + half])
-        q = np.log(p) if self.log else p
-        mid = (q[1:] + q[:-1]) / 2
-        e = np.concatenate([[2 * q[0] - mid[0]], mid, [2 * q[-1] - mid[-1]]])
-        return np.exp(e) if self.log else e
-
-    def _limits(self, cells: bool) -> tuple[float, float]:
-        """The outer cell edges, or (points) the value range with a 3 % margin."""
-        if cells or len(self) == 1:
-            return self.edges[0], self.edges[-1]
-        lo, hi = self.positions[0], self.positions[-1]
-        if self.log:
-            pad = (hi / lo) ** 0.03
-            return lo / pad, hi * pad
-        pad = 0.03 * (hi - lo)
-        return lo - pad, hi + pad
-
-    def index(self, keys: Iterable[Any]) -> np.ndarray:
-        keys = list(keys)
-        if self.numeric:
-            return np.searchsorted(self.values, np.asarray(keys, np.float64))
-        lookup = {v: i for i, v in enumerate(self.values)}
-        return np.asarray([lookup[k] for k in keys], dtype=int)
-
-    def position(self, keys: Iterable[Any]) -> np.ndarray:
-        return self.positions[self.index(keys)]
-
-    def decorate(self, ax, which: str, *, label: bool = True, ticklabels: bool = True,
-                 limits: bool = True) -> None:
-        axis = ax.xaxis if which == "x" else ax.yaxis
-        if self.log:
-            (ax.set_xscale if which == "x" else ax.set_yscale)("log")
-        (ax.set_xlim if which == "x" else ax.set_ylim)(*self._limits(limits))
-        if len(self) <= MAX_TICKS or not self.numeric:
-            text = [_fmt(v) for v in self.values]
-            kw = {}
-            if which == "x" and (len(self) > 6 or max(map(len, text)) > 8):
-                kw = {"rotation": 45, "ha": "right", "rotation_mode": "anchor"}
-            (ax.set_xticks if which == "x" else ax.set_yticks)(self.positions, text, **kw)
-            axis.set_minor_locator(NullLocator())
-        if not ticklabels:
-            ax.tick_params(axis=which, **{"labelbottom" if which == "x" else "labelleft": False})
-        if label:
-            (ax.set_xlabel if which == "x" else ax.set_ylabel)(self.label)
-
-
-def _text_color(color: str) -> str:
-    r, g, b, _ = to_rgba(color)
-    return "black" if 0.299 * r + 0.587 * g + 0.114 * b > 0.5 else "white"
+def _text_color(color: Any) -> str:
+    """Black or white, whichever contrasts more with ``color`` (at least 4.58:1 either way)."""
+    lum = _luminance(color)
+    return "black" if (lum + 0.05) / 0.05 >= 1.05 / (lum + 0.05) else "white"
 
 
 def _save(fig: Figure, path: Any) -> None:
@@ -439,7 +165,9 @@ def heatmap(df: pd.DataFrame, x: str, y: str, *, facet: str | None = None,
     Each cell of the grid of distinct (x, y) values is coloured by its mode gait
     (``fell`` grey); the legend lists the gaits shown. With ``annotate="speed"`` the mean
     speed (m/s) is written in each cell when both axes have at most
-    ``MAX_ANNOTATED`` values, else drawn as labelled contour lines; ``"none"`` omits it.
+    ``MAX_ANNOTATED`` values, else drawn as labelled contour lines (labels that would overlap
+    dropped); a cell whose mode is ``fell`` says ``fell`` (with the share that fell where the
+    others moved), on grids of up to 30 x 30 cells; ``"none"`` omits all of it.
 
     ``facet``: one panel per value of this column (shared colours and legend).
     ``select``: ``{column: value}``, keep the rows at the nearest value of each column.
@@ -451,7 +179,7 @@ def heatmap(df: pd.DataFrame, x: str, y: str, *, facet: str | None = None,
     ``"cpg"`` by the neural gait (``cpg_gait``). With ``marks`` (and a table that has
     both gaits) a cell whose mode footfall and mode CPG gaits differ gets a cross in its
     upper left corner, and a cell where most rows' feet scuff or stutter
-    (``gait_quality``) a red triangle in its upper right.
+    (``gait_quality``) a red triangle at its centre (its number then just above it).
     """
     _check_common(df, path)
     if annotate not in ANNOTATE:
@@ -462,21 +190,21 @@ def heatmap(df: pd.DataFrame, x: str, y: str, *, facet: str | None = None,
     fc = None if facet is None else resolve_column(df, facet)
     if fc in (xc, yc):
         raise QuadgaitError(f"facet column {fc!r} is already plotted as an axis")
-    sub, notes, selected = _apply_select(df, select, (xc, yc, fc))
+    sub, notes, selected = select_rows(df, select, (xc, yc, fc))
     keys = [xc, yc] + ([fc] if fc else [])
-    w = _work(sub, keys, gait_source)
-    notes += _aggregation_notes(w, keys + selected)
+    w = work_table(sub, keys, gait_source)
+    notes += aggregation_notes(w, keys + selected)
 
-    X, Y = _Axis(xc, w[xc]), _Axis(yc, w[yc])
+    X, Y = Axis(xc, w[xc]), Axis(yc, w[yc])
     if fc is None:
         panels = [(None, w)]
     else:
-        F = _Axis(fc, w[fc])
+        F = Axis(fc, w[fc])
         if len(F) > MAX_FACETS:
             raise QuadgaitError(f"facet column {fc!r} has {len(F)} values (at most {MAX_FACETS}); "
                                 "use select= or a coarser sweep")
         panels = [(v, w[(w[fc] == v).to_numpy()]) for v in F.values]
-    tables = [(v, _aggregate(p, [yc, xc])) for v, p in panels]
+    tables = [(v, aggregate(p, [yc, xc])) for v, p in panels]
 
     shown = set().union(*(set(t["gait"]) for _, t in tables))
     gaits = [g for g in GAIT_NAMES if g in shown]
@@ -503,6 +231,7 @@ def heatmap(df: pd.DataFrame, x: str, y: str, *, facet: str | None = None,
     empty = False
     fontsize = 8 if n == 1 else 6.5
     marked: set[str] = set()
+    contours: list[Any] = []
     for i, (value, table) in enumerate(tables):
         ax = fig.add_subplot(nrows, ncols, i + 1, sharex=first, sharey=first)
         if first is None:
@@ -516,7 +245,7 @@ def heatmap(df: pd.DataFrame, x: str, y: str, *, facet: str | None = None,
             ax.scatter(X.positions[ix], Y.positions[iy], c=[GAIT_COLORS[v] for v in table["gait"]],
                        s=min(60.0, max(12.0, 2400.0 / max(len(table), 1))), edgecolors="none")
             if has_speed:
-                _tricontour(ax, X.positions[ix], Y.positions[iy], speed)
+                contours.append(_tricontour(ax, X.positions[ix], Y.positions[iy], speed))
         else:
             grid = np.full((len(Y), len(X)), -1, dtype=int)
             grid[iy, ix] = g
@@ -527,22 +256,25 @@ def heatmap(df: pd.DataFrame, x: str, y: str, *, facet: str | None = None,
                           linewidth=0.6 if lines else 0.0)
             sgrid = np.full((len(Y), len(X)), np.nan)
             sgrid[iy, ix] = speed
+            flagged = table["flagged"].to_numpy(bool) & marks
+            size = _mark_size(X, Y)
             if numbers:
-                for cx, cy, gi, sp in zip(ix, iy, g, speed):
-                    if math.isfinite(sp):
-                        ax.text(X.positions[cx], Y.positions[cy], f"{sp:.2f}", ha="center",
-                                va="center", fontsize=fontsize,
-                                color=_text_color(GAIT_COLORS[gaits[gi]]))
-            elif has_speed:
-                _contour(ax, X.positions, Y.positions, sgrid)
+                _numbers(ax, X.positions[ix], Y.positions[iy], table, flagged, fontsize, size)
+            else:
+                if has_speed:
+                    contours.append(_contour(ax, X.positions, Y.positions, sgrid))
+                if annotate == "speed" and lines:
+                    fell = (table["gait"] == "fell").to_numpy()
+                    _numbers(ax, X.positions[ix[fell]], Y.positions[iy[fell]], table[fell], flagged[fell],
+                             min(fontsize, 6.0), size, speeds=False)
             if marks:
-                marked |= _marks(ax, X, Y, ix, iy, table)
+                marked |= _marks(ax, X, Y, ix, iy, table, size)
         bottom = i + ncols >= n
         left = i % ncols == 0
-        X.decorate(ax, "x", label=bottom, ticklabels=bottom, limits=not scatter)
-        Y.decorate(ax, "y", label=left, ticklabels=left, limits=not scatter)
+        _decorate(ax, X, "x", label=bottom, ticklabels=bottom, limits=not scatter)
+        _decorate(ax, Y, "y", label=left, ticklabels=left, limits=not scatter)
         if value is not None:
-            ax.set_title(f"{_short(fc)} = {_fmt(value)}", fontsize=9)
+            ax.set_title(f"{short_name(fc)} = {format_value(value)}", fontsize=9)
 
     if has_speed:
         notes.append("numbers: mean speed (m/s)" if numbers else "contours: mean speed (m/s)")
@@ -552,8 +284,8 @@ def heatmap(df: pd.DataFrame, x: str, y: str, *, facet: str | None = None,
     if empty:
         notes.append("blank: no data")
     which = "footfall gait" if gait_source == "footfall" else "CPG (neural) gait"
-    main = title or (f"{which}: {_short(yc)} vs {_short(xc)}"
-                     + (f", by {_short(fc)}" if fc else ""))
+    main = title or (f"{which}: {short_name(yc)} vs {short_name(xc)}"
+                     + (f", by {short_name(fc)}" if fc else ""))
     _suptitle(fig, main, notes)
     extra = []
     if "differs" in marked:
@@ -562,118 +294,252 @@ def heatmap(df: pd.DataFrame, x: str, y: str, *, facet: str | None = None,
     if "flagged" in marked:
         extra.append(Line2D([], [], marker="v", color=MARK_COLOR, linestyle="none", label="feet stutter / scuff"))
     _legend(fig, gaits, extra)
+    _legible_labels(fig, [cs for cs in contours if cs is not None])
     _save(fig, path)
     return fig
 
 
-def _marks(ax, X: _Axis, Y: _Axis, ix, iy, table: pd.DataFrame) -> set[str]:
-    """Corner marks of the cells (see :func:`heatmap`); returns which kinds were drawn."""
-    drawn = set()
-    size = max(2.0, min(6.0, 120.0 / max(len(X), len(Y))))
+def _mark_size(X: Axis, Y: Axis) -> float:
+    """The size (points) of the cells' marks."""
+    return max(2.0, min(6.0, 120.0 / max(len(X), len(Y))))
 
-    def corner(idx, axis: _Axis, side: float) -> np.ndarray:
+
+def _numbers(ax, xs, ys, table: pd.DataFrame, flagged: np.ndarray, fontsize: float, size: float, *,
+             speeds: bool = True) -> None:
+    """The text of each cell at (xs, ys): its mean speed (``speeds``), ``fell`` where its mode is fell
+    (with the share that fell where some moved); just above the centre where the stutter mark sits."""
+    raised = offset_copy(ax.transData, fig=ax.figure, y=size / 2 + 0.5, units="points")
+    for x, y, (_, row), up in zip(xs, ys, table.iterrows(), flagged):
+        sp = float(row["speed"])
+        text = f"{sp:.2f}" if speeds and math.isfinite(sp) else ""
+        if row["gait"] == "fell":
+            text = f"{text}\n{int(row['fell'])}/{int(row['n'])} fell" if text else "fell"
+        if text:
+            ax.text(x, y, text, ha="center", va="bottom" if up else "center", fontsize=fontsize,
+                    color=_text_color(GAIT_COLORS[row["gait"]]), linespacing=1.1,
+                    **({"transform": raised} if up else {}))
+
+
+def _marks(ax, X: Axis, Y: Axis, ix, iy, table: pd.DataFrame, size: float) -> set[str]:
+    """The marks of the cells (see :func:`heatmap`); returns which kinds were drawn."""
+    drawn = set()
+
+    def at(idx, axis: Axis, side: float) -> np.ndarray:
         lo, hi = axis.edges[idx], axis.edges[idx + 1]
         f = 0.5 + side * 0.32
-        if axis.log:  # the cell's corner as drawn: geometric between its edges
+        if axis.log:  # as drawn: geometric between the cell's edges
             return lo * (hi / lo) ** f
         return lo + f * (hi - lo)
 
-    for kind, side, style in (("differs", -1.0, dict(marker="x", color="black")),
-                              ("flagged", 1.0, dict(marker="v", color=MARK_COLOR))):
+    for kind, side, style in (("differs", (-1.0, 1.0), dict(marker="x", color="black")),
+                              ("flagged", (0.0, 0.0), dict(marker="v", color=MARK_COLOR))):
         m = table[kind].to_numpy(bool)
         if m.any():
-            ax.plot(corner(ix[m], X, side), corner(iy[m], Y, 1.0), linestyle="none",
+            ax.plot(at(ix[m], X, side[0]), at(iy[m], Y, side[1]), linestyle="none",
                     ms=size, mew=0.8, **style)
             drawn.add(kind)
     return drawn
 
 
-def _levels(z: np.ndarray) -> np.ndarray | None:
-    finite = z[np.isfinite(z)]
-    if finite.size < 3 or finite.min() == finite.max():
-        return None
-    lv = MaxNLocator(6).tick_values(finite.min(), finite.max())
-    lv = lv[(lv > finite.min()) & (lv < finite.max())]
-    return lv if lv.size else None
-
-
-def _contour(ax, xs: np.ndarray, ys: np.ndarray, z: np.ndarray) -> None:
+def _contour(ax, xs: np.ndarray, ys: np.ndarray, z: np.ndarray):
     if xs.size < 2 or ys.size < 2:
-        return
-    levels = _levels(z)
+        return None
+    levels = contour_levels(z)
     if levels is None:
-        return
+        return None
     cs = ax.contour(xs, ys, np.ma.masked_invalid(z), levels=levels, colors="black",
                     linewidths=0.8)
-    ax.clabel(cs, fmt="%.2f", fontsize=7)
+    ax.clabel(cs, fmt=LABEL_FORMAT, fontsize=LABEL_SIZE, inline=False)  # candidates: see _legible_labels
+    return cs
 
 
-def _tricontour(ax, xs: np.ndarray, ys: np.ndarray, z: np.ndarray) -> None:
+def _tricontour(ax, xs: np.ndarray, ys: np.ndarray, z: np.ndarray):
     ok = np.isfinite(z)
-    levels = _levels(z)
+    levels = contour_levels(z)
     if ok.sum() < 6 or levels is None:
-        return
+        return None
     try:
         cs = ax.tricontour(xs[ok], ys[ok], z[ok], levels=levels, colors="black", linewidths=0.8)
     except (ValueError, RuntimeError):  # degenerate triangulation (collinear samples)
+        return None
+    ax.clabel(cs, fmt=LABEL_FORMAT, fontsize=LABEL_SIZE, inline=False)
+    return cs
+
+
+def _legible_labels(fig: Figure, sets: list[Any], gap: float = 3.0) -> None:
+    """Keep the contour labels that fit: with the figure laid out, each set's candidate labels are
+    placed again (as they will be drawn) and kept, first one per level and then in order, where
+    their box (plus ``gap`` points) lies inside the axes and clear of those kept; the kept ones
+    are then placed inline (the line broken under them)."""
+    if not sets:
         return
-    ax.clabel(cs, fmt="%.2f", fontsize=7)
+    fig.draw_without_rendering()  # the layout: where the labels will be drawn
+    pad = gap * fig.dpi / 72.0
+    for cs in sets:
+        ax = cs.axes
+        points = [tuple(ax.transData.inverted().transform(xy)) for xy in cs.labelXYs]
+        order = sorted(range(len(points)), key=lambda k: (
+            sum(cs.labelCValues[j] == cs.labelCValues[k] for j in range(k)), k))
+        _clear_labels(cs)
+        for xy in points:
+            cs.add_label_near(*xy, inline=False)
+        frame = ax.get_window_extent()
+        boxes = [t.get_window_extent().padded(pad) for t in cs.labelTexts]
+        kept: list[int] = []
+        for k in order:
+            b = boxes[k]
+            inside = (frame.x0 <= b.x0 and b.x1 <= frame.x1 and frame.y0 <= b.y0 and b.y1 <= frame.y1)
+            if inside and not any(b.overlaps(boxes[j]) for j in kept):
+                kept.append(k)
+        _clear_labels(cs)
+        for k in sorted(kept):
+            cs.add_label_near(*points[k], inline=True)
+
+
+def _clear_labels(cs) -> None:
+    for t in cs.labelTexts:
+        t.remove()
+    cs.labelTexts.clear()
+    cs.labelCValues.clear()
+    cs.labelXYs.clear()
 
 
 # --- profile -----------------------------------------------------------------------
 
 
-def profile(df: pd.DataFrame, x: str, *, select: Mapping[str, Any] | None = None,
+def profile(df: pd.DataFrame, x: str, *, by: str | None = None, select: Mapping[str, Any] | None = None,
             path: str | Path | None = None, title: str | None = None,
             gait_source: str = "footfall") -> Figure:
     """Gait and speed along one column ``x`` (name or symbol).
 
     Mean speed of the non-fell rows at each x as a line with a ±1 SD band over the
     replicate rows; markers and background bands coloured by the mode gait at each x
-    (bands reach the midpoints between neighbouring values). Against ``speed_command``
-    the commanded speed is drawn dashed. ``select``, ``gait_source`` and aggregation as in
-    :func:`heatmap`.
+    (bands reach the midpoints between neighbouring values). A tie (as many rows of two or
+    more gaits) is drawn as a marker split into one wedge per tied gait (the first in
+    :data:`~quadgait.analysis.gait.GAIT_NAMES` on the left) over a band split likewise.
+    Against ``speed_command`` the commanded speed is drawn dashed.
+
+    ``by``: one series per value of this column (at most ``MAX_SERIES``; e.g. ``"k2"``)
+    instead of aggregating over it: a line (its own dash, in the legend) with ±1 SD bars
+    and gait markers, the series side by side within each x's cell so that none hides
+    another; a point where every row fell sits at speed 0; no background bands.
+    ``select``, ``gait_source`` and aggregation as in :func:`heatmap`.
     """
     _check_common(df, path)
     xc = resolve_column(df, x)
-    sub, notes, selected = _apply_select(df, select, (xc,))
-    w = _work(sub, [xc], gait_source)
-    notes += _aggregation_notes(w, [xc] + selected)
-    X = _Axis(xc, w[xc])
-    table = _aggregate(w, [xc])
-    i = X.index(table.index)
-    pos = X.positions[i]
-    mean = table["speed"].to_numpy(np.float64)
-    sd = np.nan_to_num(table["speed_sd"].to_numpy(np.float64), nan=0.0)
-    gaits_at = list(table["gait"])
+    bc = None if by is None else resolve_column(df, by)
+    if bc == xc:
+        raise QuadgaitError(f"by column {bc!r} is already the x axis")
+    sub, notes, selected = select_rows(df, select, (xc, bc))
+    keys = [xc] + ([bc] if bc else [])
+    w = work_table(sub, keys, gait_source)
+    notes += aggregation_notes(w, keys + selected)
+    X = Axis(xc, w[xc])
+    if bc is None:
+        series = [(None, aggregate(w, [xc]))]
+    else:
+        B = Axis(bc, w[bc])
+        if len(B) > MAX_SERIES:
+            raise QuadgaitError(f"by column {bc!r} has {len(B)} values (at most {MAX_SERIES}); "
+                                "use select= or a coarser sweep")
+        series = [(v, aggregate(w[(w[bc] == v).to_numpy()], [xc])) for v in B.values]
 
     fig = Figure(figsize=(7.5, 3.8), layout="constrained")
     ax = fig.add_subplot()
-    for k, g in zip(i, gaits_at):
-        ax.axvspan(X.edges[k], X.edges[k + 1], facecolor=GAIT_COLORS[g], alpha=0.35,
-                   linewidth=0, zorder=0)
-    extra = []
-    if np.isfinite(mean).any():
-        ax.fill_between(pos, mean - sd, mean + sd, color="black", alpha=0.15, linewidth=0,
-                        zorder=1)
-        ax.plot(pos, mean, "-", color="black", linewidth=1.2, zorder=2)
+    extra, shown, tie, lows, fell_at_zero = [], set(), False, [], False
+    for j, (value, table) in enumerate(series):
+        i = X.index(table.index)
+        mean = table["speed"].to_numpy(np.float64)
+        sd = np.nan_to_num(table["speed_sd"].to_numpy(np.float64), nan=0.0)
+        tied = list(table["tied"])
+        shown |= set().union(*map(set, tied))
         ok = np.isfinite(mean)
-        ax.scatter(pos[ok], mean[ok], c=[GAIT_COLORS[g] for g, o in zip(gaits_at, ok) if o],
-                   edgecolors="black", linewidths=0.7, s=40, zorder=3)
-        low = np.nanmin(mean - sd)
-        ax.set_ylim(bottom=min(0.0, low - 0.05 * abs(low)))
+        if ok.any():
+            lows.append(np.nanmin(mean - sd))
+        if bc is None:
+            pos = X.positions[i]
+            for k, gs in zip(i, tied):
+                for n, g in enumerate(gs):  # a tie: the band split between the tied gaits
+                    ax.axvspan(X.edges[k], X.edges[k + 1], ymin=n / len(gs), ymax=(n + 1) / len(gs),
+                               facecolor=GAIT_COLORS[g], alpha=0.35, linewidth=0, zorder=0)
+            if ok.any():
+                ax.fill_between(pos, mean - sd, mean + sd, color="black", alpha=0.15, linewidth=0,
+                                zorder=1)
+                ax.plot(pos, mean, "-", color="black", linewidth=1.2, zorder=2)
+            ys, draw = mean, ok
+        else:
+            pos = _side_by_side(X, i, j, len(series))
+            ax.plot(pos, mean, linestyle=_DASHES[j], color="black", linewidth=1.1, zorder=2)
+            if (sd[ok] > 0).any():
+                ax.errorbar(pos[ok], mean[ok], yerr=sd[ok], fmt="none", ecolor="0.35", elinewidth=0.8,
+                            zorder=1)
+            fell = ~ok & (table["gait"] == "fell").to_numpy()
+            fell_at_zero |= bool(fell.any())
+            ys, draw = np.where(fell, 0.0, mean), ok | fell
+            extra.append(Line2D([], [], linestyle=_DASHES[j], color="black", linewidth=1.1,
+                                label=f"{short_name(bc)} = {format_value(value)}"))
+        tie |= _points(ax, pos[draw], ys[draw], [t for t, d in zip(tied, draw) if d])
+    if lows or fell_at_zero:
+        low = min(lows) if lows else 0.0
+        bottom = min(0.0, low - 0.05 * abs(low))
+        if fell_at_zero:  # room for the markers at 0
+            bottom = min(bottom, -0.06 * max(ax.get_ylim()[1], 0.1))
+        ax.set_ylim(bottom=bottom)
+    if tie:
+        extra.insert(0, Line2D([], [], marker="o", linestyle="none", markersize=7, fillstyle="left",
+                               markerfacecolor="white", markerfacecoloralt="0.55", markeredgecolor="black",
+                               label="tie: split between the tied gaits"))
     if xc == SPEED_COMMAND:
         ax.plot(X.edges[[0, -1]], X.edges[[0, -1]], "--", color="0.35", linewidth=0.9, zorder=2)
         extra.append(Line2D([], [], linestyle="--", color="0.35", label="commanded"))
-    X.decorate(ax, "x")
+    _decorate(ax, X, "x")
     ax.set_ylabel("speed (m/s), mean ± 1 SD")
     ax.axhline(0.0, color="0.5", linewidth=0.6, zorder=1)
-    max_rows = int(table["n"].max())
+    max_rows = max(int(t["n"].max()) for _, t in series)
     if max_rows > 1:
         notes.append(f"gait: mode of up to {max_rows} rows")
-    shown = set(gaits_at)
+    if bc is not None:
+        notes.append(f"one line per {short_name(bc)}, side by side at each {short_name(xc)}"
+                     + ("; fell: at 0" if fell_at_zero else ""))
     which = "footfall gait" if gait_source == "footfall" else "CPG (neural) gait"
-    _suptitle(fig, title or f"{which} and speed along {_short(xc)}", notes)
+    main = title or (f"{which} and speed along {short_name(xc)}" + (f", by {short_name(bc)}" if bc else ""))
+    _suptitle(fig, main, notes)
     _legend(fig, [g for g in GAIT_NAMES if g in shown], extra)
     _save(fig, path)
     return fig
+
+
+def _side_by_side(X: Axis, idx: np.ndarray, j: int, m: int) -> np.ndarray:
+    """Where series ``j`` of ``m`` draws the values ``idx`` of ``X``: beside the value, within its cell."""
+    if m == 1:
+        return X.positions[idx]
+    f = (j - (m - 1) / 2) * min(0.6 / m, 0.15)  # a share of the cell's width
+    lo, hi = X.edges[idx], X.edges[idx + 1]
+    if X.log:
+        return X.positions[idx] * (hi / lo) ** f
+    return X.positions[idx] + f * (hi - lo)
+
+
+def _wedge(n: int, k: int) -> MarkerStyle:
+    """Wedge ``n`` of a circle split in ``k`` (anticlockwise from the top: the first is the left half
+    of two), scaled as the ``"o"`` marker."""
+    if k == 1:
+        return MarkerStyle("o")
+    a = np.linspace(0.5 * np.pi + 2 * np.pi * n / k, 0.5 * np.pi + 2 * np.pi * (n + 1) / k, max(6, 64 // k) + 1)
+    verts = np.concatenate([[[0.0, 0.0]], np.column_stack([np.cos(a), np.sin(a)]), [[0.0, 0.0]]])
+    codes = [MplPath.MOVETO] + [MplPath.LINETO] * len(a) + [MplPath.CLOSEPOLY]
+    reach = float(np.max(np.abs(verts)))  # a marker path is scaled to its reach: undo that
+    return MarkerStyle(MplPath(verts, codes), transform=Affine2D().scale(reach))
+
+
+def _points(ax, xs: np.ndarray, ys: np.ndarray, tied: list[tuple[str, ...]]) -> bool:
+    """The gait markers at (xs, ys), a tie split in wedges (:func:`_wedge`); whether any tie was drawn."""
+    groups: dict[tuple[int, int], list[tuple[float, float, str]]] = defaultdict(list)
+    for x, y, gs in zip(xs, ys, tied):
+        for n, g in enumerate(gs):
+            groups[(len(gs), n)].append((x, y, GAIT_COLORS[g]))
+    for (k, n), pts in sorted(groups.items()):
+        px, py, colours = zip(*pts)
+        ax.scatter(px, py, c=list(colours), marker=_wedge(n, k), edgecolors="black", linewidths=0.7, s=40,
+                   zorder=3)
+    return any(k > 1 for k, _ in groups)

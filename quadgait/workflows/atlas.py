@@ -42,14 +42,12 @@ import numpy as np
 from quadgait.analysis.gait import GAIT_SOURCES, LEGS, source_columns
 from quadgait.analysis.naming import without_lead
 from quadgait.body import Body
-from quadgait.config import DEFAULTS
 from quadgait.errors import QuadgaitError
 from quadgait.workflows.loop import (
+    RunSettings,
     Vary,
     candidates_table,
     run_generations,
-    spec_digest,
-    spec_json,
     start_run,
 )
 from quadgait.workflows.objectives import (
@@ -59,7 +57,7 @@ from quadgait.workflows.objectives import (
     parse_objective,
     score,
 )
-from quadgait.workflows.sweep import Axis, SweepSpec, run_chunk, write_atomic
+from quadgait.workflows.sweep import run_chunk, write_atomic
 
 __all__ = ["AtlasSpec", "AtlasError", "AtlasReport", "run_atlas", "read_elites", "without_lead", "coverage_plot"]
 
@@ -73,13 +71,13 @@ class AtlasError(QuadgaitError):
 
 
 @dataclasses.dataclass(frozen=True)
-class AtlasSpec:
-    """Everything that determines an atlas (hashed into ``_atlas.json``, less ``generations``)."""
+class AtlasSpec(RunSettings):
+    """Everything that determines an atlas (hashed into ``_atlas.json``, less ``generations``): what it
+    varies and how it maps, and the settings of its runs (:class:`~quadgait.workflows.loop.RunSettings`)."""
 
     vary: tuple[Vary, ...]
     objective: str = "regular"
     target: str | float | None = None
-    gait_source: str = "footfall"
     generations: int = 10
     emitters: int = 2
     batch: int = 8  # candidates per emitter and generation
@@ -91,28 +89,13 @@ class AtlasSpec:
     speed_high: float = 3.0
     speed_cells: int = 15
     lag_cells: int = 10
-    overrides: tuple[tuple[str, float], ...] = ()
-    body_overrides: tuple[tuple[str, float], ...] = ()
-    duration: float = DEFAULTS.duration
-    window: float = DEFAULTS.record_window
-    start: str = DEFAULTS.start
-    load_signal: str = DEFAULTS.load_signal
-    engine: str = DEFAULTS.engine
-    swing_rule: str = DEFAULTS.swing_rule  # quadgait.model.cpg.SWING_RULES
-    model: str | None = None
-    start_values: tuple[tuple[str, float], ...] = ()  # start point (column, value); default: the base values
-    schedule: str | None = None  # the headline objective's speed schedule; None: the bundled one
 
     @property
     def population(self) -> int:
         return self.emitters * self.batch
 
     def validate(self) -> AtlasSpec:
-        if not self.vary:
-            raise AtlasError("an atlas needs at least one --vary name=lo:hi")
-        cols = [v.column for v in self.vary]
-        if len(set(cols)) != len(cols):
-            raise AtlasError("a --vary parameter is given twice")
+        self.check_vary(AtlasError, "an atlas")
         try:
             parse_objective(self.objective, self.target)
         except QuadgaitError as e:
@@ -140,16 +123,6 @@ class AtlasSpec:
             raise AtlasError(f"--seed must be in [0, 2**32), got {self.seed}")
         return self
 
-    def sweep_spec(self) -> SweepSpec:
-        """One generation's runs as a sweep chunk (the simulator path of sweeps and searches)."""
-        return SweepSpec(
-            axes=tuple(Axis(v.column, v.kind, None, v.low, v.high) for v in self.vary),
-            overrides=self.overrides, body_overrides=self.body_overrides, sampling="random",
-            samples=self.population, seed=self.seed, replicates=self.seeds, duration=self.duration,
-            window=self.window, start=self.start, load_signal=self.load_signal, engine=self.engine,
-            swing_rule=self.swing_rule, chunk=self.population * self.seeds, model=self.model,
-        )
-
     def grid(self) -> dict[str, Any]:
         """The measure grid: ranges, cell counts and cell sizes (the resolution)."""
         return {
@@ -159,12 +132,6 @@ class AtlasSpec:
             "resolution": [(self.speed_high - self.speed_low) / self.speed_cells, 1.0 / self.lag_cells,
                            1.0 / self.lag_cells],
         }
-
-    def to_json(self) -> dict[str, Any]:
-        return spec_json(self)
-
-    def digest(self, body: Body) -> str:
-        return spec_digest(self, body)
 
 
 # --- evaluation --------------------------------------------------------------------------
@@ -308,13 +275,8 @@ def _elite_table(spec: AtlasSpec, scheduler, evaluations: list[dict[str, Any]]):
     return pd.DataFrame(rows).sort_values(["gait", "speed_mps"], kind="stable").reset_index(drop=True)
 
 
-def run_atlas(
-    spec: AtlasSpec,
-    out: str | Path,
-    *,
-    overwrite: bool = False,
-    on_generation: Callable[[dict[str, Any]], None] | None = None,
-) -> AtlasReport:
+def run_atlas(spec: AtlasSpec, out: str | Path, *, overwrite: bool = False,
+              on_generation: Callable[[dict[str, Any]], None] | None = None) -> AtlasReport:
     """Run (or resume) an atlas into ``out``.
 
     After each generation its runs, the elite table and the scheduler are written
@@ -362,7 +324,8 @@ def run_atlas(
 
 def coverage_plot(elites, spec: AtlasSpec, path: str | Path | None = None):
     """Gait x speed: for each gait found, the archive cells it fills per speed cell (numbers)
-    and the best regularity there (colour: quality, higher is better)."""
+    and the best regularity there (colour: quality, higher is better). Each number is black or
+    white, whichever contrasts more with its cell (:func:`_text_color`)."""
     from matplotlib.figure import Figure
 
     from quadgait.analysis.gait import GAIT_NAMES
@@ -382,11 +345,12 @@ def coverage_plot(elites, spec: AtlasSpec, path: str | Path | None = None):
     ax = fig.add_subplot()
     mesh = ax.pcolormesh(edges, np.arange(len(gaits) + 1), np.ma.masked_invalid(best), cmap="viridis",
                          shading="flat", edgecolors="white", linewidth=0.5)
+    faces = mesh.to_rgba(np.ma.masked_invalid(best))  # the cells' colours, as drawn
     for i in range(len(gaits)):
         for k in range(spec.speed_cells):
             if counts[i, k]:
                 ax.text((edges[k] + edges[k + 1]) / 2, i + 0.5, str(counts[i, k]), ha="center", va="center",
-                        fontsize=7, color="white")
+                        fontsize=7, color=_text_color(faces[i, k]))
     ax.set_yticks(np.arange(len(gaits)) + 0.5, gaits)
     ax.set_xlabel("measured speed (m/s)")
     ax.set_xlim(edges[0], edges[-1])
@@ -397,3 +361,12 @@ def coverage_plot(elites, spec: AtlasSpec, path: str | Path | None = None):
     if path is not None:
         fig.savefig(path)
     return fig
+
+
+def _text_color(rgba) -> str:
+    """Black or white, whichever contrasts more with ``rgba`` by WCAG 2 relative luminance (either way
+    at least 4.58:1): dark numbers on the light (yellow) end of viridis, light ones on the dark end."""
+    c = np.asarray(rgba[:3], float)
+    c = np.where(c <= 0.03928, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+    lum = float(0.2126 * c[0] + 0.7152 * c[1] + 0.0722 * c[2])
+    return "black" if (lum + 0.05) / 0.05 >= 1.05 / (lum + 0.05) else "white"

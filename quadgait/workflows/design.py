@@ -231,7 +231,7 @@ def validate_spec(spec: SweepSpec) -> SweepSpec:
     fixed = {c for c, _ in spec.overrides} | {c for c, _ in spec.body_overrides}
     both = fixed & set(columns)
     if both:
-        raise SweepError(f"{sorted(both)[0]} is both an axis and a fixed --set value")
+        raise SweepError(f"{sorted(both)[0]} is both an axis and a fixed value (--set or --params); drop one")
     kinds = {a.kind for a in spec.axes}
     if spec.ramp is None and "ramp" in kinds:
         raise SweepError(f"{next(a.column for a in spec.axes if a.kind == 'ramp')} is an axis of a ramp (quadgait ramp)")

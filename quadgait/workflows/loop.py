@@ -25,6 +25,7 @@ import numpy as np
 
 from quadgait._version import __version__
 from quadgait.body import BODY_PARAMETERS, Body, current_value
+from quadgait.config import DEFAULTS
 from quadgait.errors import QuadgaitError
 from quadgait.model.params import TABLE1, resolve_name, with_overrides
 from quadgait.parsing import span
@@ -60,6 +61,55 @@ def parse_vary(text: str) -> Vary:
         column, kind = resolve_name(name), "model"
     low, high = span(rng, f"--vary {text!r}", "name=lo:hi", SearchError)
     return Vary(column, kind, low, high)
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class RunSettings:
+    """What a search-like run (:class:`~quadgait.workflows.search.SearchSpec`,
+    :class:`~quadgait.workflows.atlas.AtlasSpec`) sets on every run it simulates, beside what it
+    varies; the simulation defaults are :data:`quadgait.config.DEFAULTS`'."""
+
+    overrides: tuple[tuple[str, float], ...] = ()  # fixed model values (field, value)
+    body_overrides: tuple[tuple[str, float], ...] = ()  # fixed body values (name, value)
+    duration: float = DEFAULTS.duration
+    window: float = DEFAULTS.record_window
+    start: str = DEFAULTS.start
+    load_signal: str = DEFAULTS.load_signal
+    engine: str = DEFAULTS.engine  # physics engine (quadgait.engines.simulate.ENGINES)
+    swing_rule: str = DEFAULTS.swing_rule  # quadgait.model.cpg.SWING_RULES
+    gait_source: str = "footfall"  # which gait the objective reads (quadgait.workflows.objectives.GAIT_SOURCES)
+    model: str | None = None  # a model file other than the bundled body's
+    start_values: tuple[tuple[str, float], ...] = ()  # start point (column, value); default: the base values
+    schedule: str | None = None  # the headline objective's speed schedule; None: the bundled one
+
+    def check_vary(self, error: type[QuadgaitError], what: str) -> None:
+        """One line naming what is wrong with ``vary`` (``what``: "a search", "an atlas")."""
+        vary = getattr(self, "vary")
+        if not vary:
+            raise error(f"{what} needs at least one --vary name=lo:hi")
+        cols = [v.column for v in vary]
+        if len(set(cols)) != len(cols):
+            raise error("a --vary parameter is given twice")
+
+    def sweep_spec(self):
+        """One generation's runs as a sweep chunk (the simulator path of sweeps, searches and atlases):
+        ``population`` candidates in the unit cube of ``vary``, each from ``seeds`` starts."""
+        from quadgait.workflows.sweep import Axis, SweepSpec
+
+        spec: Any = self
+        return SweepSpec(
+            axes=tuple(Axis(v.column, v.kind, None, v.low, v.high) for v in spec.vary),
+            overrides=self.overrides, body_overrides=self.body_overrides, sampling="random",
+            samples=spec.population, seed=spec.seed, replicates=spec.seeds, duration=self.duration,
+            window=self.window, start=self.start, load_signal=self.load_signal, engine=self.engine,
+            swing_rule=self.swing_rule, chunk=spec.population * spec.seeds, model=self.model,
+        )
+
+    def to_json(self) -> dict[str, Any]:
+        return spec_json(self)
+
+    def digest(self, body: Body) -> str:
+        return spec_digest(self, body)
 
 
 def spec_json(spec) -> dict[str, Any]:

@@ -112,11 +112,7 @@ def regular_objective(table, target) -> np.ndarray:
     return _irregular(table) + _nan_to(table["phase_spread"], 1.0) + FELL_PENALTY * _fell(table)
 
 
-@objective(
-    "max_speed",
-    "fastest stable speed: -speed + 1 if irregular + 10 if fell",
-    False,
-)
+@objective("max_speed", "fastest stable speed: -speed + 1 if irregular + 10 if fell", False)
 def max_speed_objective(table, target) -> np.ndarray:
     speed = _nan_to(table["speed_mps"], 0.0)
     return -speed + IRREGULAR_PENALTY * _irregular(table) + FELL_PENALTY * _fell(table)

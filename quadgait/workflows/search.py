@@ -31,17 +31,15 @@ import numpy as np
 
 from quadgait._version import __version__
 from quadgait.body import BODY_PARAMETERS, Body
-from quadgait.config import DEFAULTS
 from quadgait.model.params import PARAMETER_INFO
 from quadgait.workflows.loop import (
+    RunSettings,
     SearchError,
     Vary,
     atomic_pickle,
     candidates_table,
     parse_vary,
     run_generations,
-    spec_digest,
-    spec_json,
     start_run,
     values_of,
 )
@@ -55,7 +53,7 @@ from quadgait.workflows.objectives import (
     parse_objective,
     score,
 )
-from quadgait.workflows.sweep import Axis, SweepSpec, run_chunk, write_atomic
+from quadgait.workflows.sweep import run_chunk, write_atomic
 
 __all__ = [
     "Vary",
@@ -77,8 +75,9 @@ __all__ = [
 
 
 @dataclasses.dataclass(frozen=True)
-class SearchSpec:
-    """Everything that determines a search (hashed into ``_search.json``)."""
+class SearchSpec(RunSettings):
+    """Everything that determines a search (hashed into ``_search.json``): what it varies and how it
+    searches, and the settings of its runs (:class:`~quadgait.workflows.loop.RunSettings`)."""
 
     vary: tuple[Vary, ...]
     objective: str = "speed"
@@ -92,25 +91,9 @@ class SearchSpec:
     holdout: int = 4  # held-out CPG starts the best candidate is re-scored on before best.toml (0: none)
     seed: int = 0
     sigma: float = 0.25  # initial step, in units of each parameter's range
-    overrides: tuple[tuple[str, float], ...] = ()
-    body_overrides: tuple[tuple[str, float], ...] = ()
-    duration: float = DEFAULTS.duration
-    window: float = DEFAULTS.record_window
-    start: str = DEFAULTS.start
-    load_signal: str = DEFAULTS.load_signal
-    engine: str = DEFAULTS.engine  # physics engine (quadgait.engines.simulate.ENGINES)
-    swing_rule: str = DEFAULTS.swing_rule  # quadgait.model.cpg.SWING_RULES
-    gait_source: str = "footfall"  # which gait the objective reads (GAIT_SOURCES)
-    model: str | None = None
-    start_values: tuple[tuple[str, float], ...] = ()  # start point (column, value); default: the base values
-    schedule: str | None = None  # the headline objective's speed schedule; None: the bundled one
 
     def validate(self) -> SearchSpec:
-        if not self.vary:
-            raise SearchError("a search needs at least one --vary name=lo:hi")
-        cols = [v.column for v in self.vary]
-        if len(set(cols)) != len(cols):
-            raise SearchError("a --vary parameter is given twice")
+        self.check_vary(SearchError, "a search")
         parse_objective(self.objective, self.target)
         if self.gait_source not in GAIT_SOURCES:
             raise SearchError(f"--gait-source must be one of {', '.join(GAIT_SOURCES)}, got {self.gait_source!r}")
@@ -135,33 +118,6 @@ class SearchSpec:
         if not (0 <= self.seed < 2**32):
             raise SearchError(f"--seed must be in [0, 2**32), got {self.seed}")
         return self
-
-    def sweep_spec(self) -> SweepSpec:
-        """The evaluation of one generation as a sweep chunk (same storage and simulator path)."""
-        axes = tuple(Axis(v.column, v.kind, None, v.low, v.high) for v in self.vary)
-        return SweepSpec(
-            axes=axes,
-            overrides=self.overrides,
-            body_overrides=self.body_overrides,
-            sampling="random",
-            samples=self.population,
-            seed=self.seed,
-            replicates=self.seeds,
-            duration=self.duration,
-            window=self.window,
-            start=self.start,
-            load_signal=self.load_signal,
-            engine=self.engine,
-            swing_rule=self.swing_rule,
-            chunk=self.population * self.seeds,
-            model=self.model,
-        )
-
-    def to_json(self) -> dict[str, Any]:
-        return spec_json(self)
-
-    def digest(self, body: Body) -> str:
-        return spec_digest(self, body)
 
 
 # --- the optimiser ---------------------------------------------------------------------
@@ -295,13 +251,8 @@ def read_history(out: str | Path):
     return pd.read_parquet(path)
 
 
-def run_search(
-    spec: SearchSpec,
-    out: str | Path,
-    *,
-    overwrite: bool = False,
-    on_generation: Callable[[dict[str, Any]], None] | None = None,
-) -> SearchReport:
+def run_search(spec: SearchSpec, out: str | Path, *, overwrite: bool = False,
+               on_generation: Callable[[dict[str, Any]], None] | None = None) -> SearchReport:
     """Run (or resume) a search into ``out``; returns the best candidate found.
 
     After each generation the optimiser, the history and ``best.toml`` are written
@@ -346,7 +297,7 @@ def run_search(
             held = float(evaluate(spec, best["unit"][None], HOLDOUT, body, starts=holdout_starts(spec))[0][0])
         best = {**best, "holdout_score": held, "holdout_unit": best["unit"].copy()}
         atomic_pickle(state_path, {**state, "best": best})
-    _write_best(out, spec, values_of(spec, best["unit"]), best, len(history) - 1, write_params)
+    _write_best(out, spec, values_of(spec, best["unit"]), best, len(history), write_params)
     return SearchReport(
         out=out,
         generations_run=ran,
@@ -359,7 +310,7 @@ def run_search(
     )
 
 
-def _write_best(out: Path, spec: SearchSpec, values: dict[str, float], best: dict[str, Any], generation: int,
+def _write_best(out: Path, spec: SearchSpec, values: dict[str, float], best: dict[str, Any], generations: int,
                 write_params) -> None:
     model = {**dict(spec.overrides), **{k: v for k, v in values.items() if k in PARAMETER_INFO}}
     body = {**dict(spec.body_overrides), **{k: v for k, v in values.items() if k in BODY_PARAMETERS}}
@@ -371,7 +322,10 @@ def _write_best(out: Path, spec: SearchSpec, values: dict[str, float], best: dic
         "holdout_score": best["holdout_score"],  # over held-out starts (NaN: none)
         "holdout_starts": [int(x) for x in holdout_starts(spec)],
         "start_score": best["start_score"],
-        "generation": generation,
+        "generations": generations,  # how many generations the search had run when it wrote this file
+        # The search's run settings: `quadgait run --params best.toml` applies them ([meta], quadgait.inputs.paramfile).
+        "engine": spec.engine, "duration": spec.duration, "window": spec.window, "start": spec.start,
+        "load_signal": spec.load_signal, "swing_rule": spec.swing_rule,
         "quadgait": __version__,
     }
     if spec.objective in CANDIDATE_OBJECTIVES:

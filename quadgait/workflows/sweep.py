@@ -286,6 +286,7 @@ class SweepReport:
     sets_run: int
     env_steps: int
     wall_s: float
+    chunk_walls: tuple[float, ...] = ()  # each chunk's simulation time (s), in the order they finished
 
     @property
     def sets_per_s(self) -> float:
@@ -349,6 +350,7 @@ def run_sweep(
     sizes = {k: len(block) for k, block in todo}
     start = time.perf_counter()
     env_steps = sets_run = 0
+    walls: list[float] = []
     chunks = map_chunks(spec, todo, body)
     try:
         for k, table in chunks:
@@ -356,6 +358,7 @@ def run_sweep(
                 raise SweepError(f"chunk {k} was not asked for")
             write_chunk(out, k, table)
             env_steps += int(table.attrs.get("env_steps", 0))
+            walls.append(float(table.attrs.get("wall_s", math.nan)))
             sets_run += sizes.pop(k)
             if progress:
                 progress(len(table))
@@ -372,6 +375,7 @@ def run_sweep(
         sets_run=sets_run,
         env_steps=env_steps,
         wall_s=time.perf_counter() - start,
+        chunk_walls=tuple(walls),
     )
 
 

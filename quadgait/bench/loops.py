@@ -1,0 +1,297 @@
+"""The measured loops: the Python-loop baseline (mj_step and the one controller), the fused MJX
+rollout, MJX physics alone and ``mujoco.rollout`` open loop, each timed best of a few calls."""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from quadgait.bench.settings import DEFAULT_STEPS, K2_SPREAD
+
+
+def log_line(message: str, start: float | None = None) -> None:
+    stamp = f"[{time.perf_counter() - start:6.1f} s] " if start is not None else ""
+    print(f"bench: {stamp}{message}", file=sys.stderr, flush=True)
+
+
+# --- the Python-loop baseline: mj_step and the one controller, one env ---------------
+
+class NumpyController:
+    """One env's closed loop in MuJoCo C the plain way: :mod:`quadgait.model.controller` in NumPy between ``mj_step`` calls.
+
+    A thin use of the project's one controller (no copy of the equations): ``step(data)``
+    reads the hip angles, linear-joint lengths and loads (the MuJoCo C engine's touch
+    sensors, :func:`quadgait.engines.mujoco_c.engine_model`; ``data`` must be of that model,
+    :attr:`model`), applies the controller and writes ``data.ctrl``; then call
+    ``mujoco.mj_step(controller.model, data)``. float64, the same random CPG start as the
+    engines for ``seed``.
+    """
+
+    def __init__(self, body: Any, params: Any, seed: int = 0, dt: float | None = None) -> None:
+        from quadgait.engines import mujoco_c as mujoco_engine
+        from quadgait.model.controller import make_controller, per_set
+        from quadgait.model.params import broadcast
+
+        self.body = body
+        self.model = mujoco_engine.engine_model(body)
+        self.dt = float(dt if dt is not None else body.timestep)
+        self.controller = make_controller(per_set(broadcast(params, 1)))
+        self.state = mujoco_engine.initial_cpg(np.asarray([seed]), "random")
+        self.feet = mujoco_engine.sensor_columns(body)[0]
+        self.load = np.zeros((1, 4))
+
+    def step(self, data: Any) -> None:
+        from quadgait.model.controller import Sensors
+
+        b = self.body
+        sensors = Sensors(data.qpos[b.hip_qpos][None], data.qvel[b.hip_dof][None], data.qpos[b.knee_qpos][None],
+                          data.qvel[b.knee_dof][None], data.sensordata[self.feet][None])
+        self.state, command = self.controller.apply(self.state, sensors, self.dt)
+        data.ctrl[b.hip_actuator] = command.hip_torque[0]
+        data.ctrl[b.knee_actuator] = command.knee_force[0]
+
+
+def python_loop(body: Any, params: Any, steps: int, seed: int = 0, chunks: int = 3) -> dict[str, float]:
+    """Steps/s of ``mj_step`` + :class:`NumpyController` in a Python loop, and of ``mj_step`` alone.
+
+    One walk of ``steps`` steps from the home pose, timed in ``chunks`` pieces; the rate
+    is that of the fastest piece (the machine may be shared).
+    """
+    import mujoco
+
+    from quadgait.engines.mujoco_c import engine_model
+
+    m = engine_model(body)  # the body with the C engine's load sensors
+    piece = max(1, steps // chunks)
+
+    def fresh() -> Any:
+        d = mujoco.MjData(m)
+        d.qpos[:] = body.home_qpos
+        mujoco.mj_forward(m, d)
+        return d
+
+    d = fresh()
+    controller = NumpyController(body, params, seed)
+    controller.step(d)  # warm the code paths
+    mujoco.mj_step(m, d)
+    d = fresh()
+    controller = NumpyController(body, params, seed)
+    closed = math.inf
+    for _ in range(chunks):
+        start = time.perf_counter()
+        for _ in range(piece):
+            controller.step(d)
+            mujoco.mj_step(m, d)
+        closed = min(closed, time.perf_counter() - start)
+    walked = piece * chunks
+    advance, height = float(d.qpos[0] - body.home_qpos[0]), float(d.qpos[2])
+    d = fresh()
+    bare = math.inf
+    for _ in range(chunks):
+        start = time.perf_counter()
+        for _ in range(piece):
+            mujoco.mj_step(m, d)
+        bare = min(bare, time.perf_counter() - start)
+    return {
+        "steps_per_s": piece / closed,
+        "mj_step_only_steps_per_s": piece / bare,
+        "steps": walked,
+        # the closed loop's own gait, a check that the baseline walks (Table 1: about 1.1 m/s)
+        "speed_m_s": advance / (walked * m.opt.timestep),
+        "trunk_height_end_m": height,
+    }
+
+
+# --- the batched measurements ------------------------------------------------------
+
+def bench_config(steps: int = DEFAULT_STEPS, dt: float = 0.001) -> Any:
+    """The short rollout timed here: ``steps`` physics steps, the final half recorded at 2 ms."""
+    from quadgait.engines.simulate import SimConfig
+
+    duration = steps * dt
+    interval = 0.002 if steps >= 4 else dt
+    window = max(interval, round(duration / 2 / interval) * interval)
+    return SimConfig(duration=duration, record_window=min(window, duration), record_interval=interval)
+
+
+def bench_params(batch: int) -> Any:
+    from quadgait.model import params as P
+
+    rng = np.random.default_rng(0)
+    k2 = rng.uniform(*K2_SPREAD, batch)
+    return P.with_overrides(P.broadcast(P.TABLE1, batch), {"k2": k2}).validate()
+
+
+def best_time(call: Callable[[], Any], min_total: float = 1.0, max_calls: int = 5) -> tuple[float, int]:
+    """The shortest of repeated timed calls (repeated while under ``min_total`` s in all)."""
+    best, total, calls = math.inf, 0.0, 0
+    while calls < max_calls and (calls == 0 or total < min_total):
+        t0 = time.perf_counter()
+        call()
+        dt = time.perf_counter() - t0
+        best, total, calls = min(best, dt), total + dt, calls + 1
+    return best, calls
+
+
+class ClosedLoop:
+    """The closed loop of one engine at one batch size, via ``simulate``: warmed by a first call, then timed.
+
+    The engine is ``config.engine``: the fused MJX rollout (``"mjx"``) or the MuJoCo C
+    engine (``"mujoco"``, :mod:`quadgait.engines.mujoco_c`).
+    """
+
+    def __init__(self, body: Any, config: Any, batch: int) -> None:
+        self.body, self.config, self.batch = body, config, batch
+        self.params = bench_params(batch)
+        self.seeds = np.arange(batch)
+        self.warmed = False
+
+    def call(self) -> Any:
+        from quadgait.engines.simulate import simulate
+
+        return simulate(self.params, seeds=self.seeds, body=self.body, config=self.config)
+
+    def compile(self) -> float:
+        """The first call: trace (or load a saved program), compile (or load), one run."""
+        t0 = time.perf_counter()
+        self.call()
+        self.warmed = True
+        return time.perf_counter() - t0
+
+    def measure(self) -> dict[str, Any]:
+        if not self.warmed:
+            self.call()
+            self.warmed = True
+        last: dict[str, Any] = {}
+        best, calls = best_time(lambda: last.update(r=self.call()))
+        r = last["r"]
+        return {
+            "steps_per_s": r.env_steps / best,
+            "run_s": best,
+            "calls": calls,
+            "env_steps": r.env_steps,
+            "fell": int(np.sum(r.fell)),
+            "diverged": int(np.sum(r.diverged)),
+        }
+
+
+def replay_controls(body: Any, params: Any, steps: int, seed: int = 0) -> np.ndarray:
+    """The controls [steps, nu] that :class:`NumpyController` applies in MuJoCo C, from the home pose.
+
+    Replayed open loop in MJX, they make physics alone do the work of a walk (changing
+    contacts, active solver) without any controller in the graph.
+    """
+    import mujoco
+
+    controller = NumpyController(body, params, seed)
+    m = controller.model
+    d = mujoco.MjData(m)
+    d.qpos[:] = body.home_qpos
+    mujoco.mj_forward(m, d)
+    out = np.empty((steps, m.nu))
+    for i in range(steps):
+        controller.step(d)
+        out[i] = d.ctrl
+        mujoco.mj_step(m, d)
+    return out
+
+
+class Physics:
+    """MJX physics alone: ``jit(vmap(fori_loop(mjx.step)))`` over B home poses, open-loop controls.
+
+    One compiled function, timed with zero control (``zero``) and with the controls of
+    :func:`replay_controls` (``replay``); ``ctrl`` is read from a [B, steps, nu] input.
+    """
+
+    def __init__(self, body: Any, config: Any, batch: int, steps: int, replay: np.ndarray | None = None) -> None:
+        import jax
+        import jax.numpy as jnp
+
+        from quadgait.body import mjx
+        from quadgait.engines import common as sim
+
+        m = sim.configured_model(body, config, body.mjx_model)  # the fused rollout's solver settings
+        self.model, self.batch, self.steps = m, batch, steps
+
+        def run(d: Any, u: Any) -> Any:
+            return jax.lax.fori_loop(0, steps, lambda i, x: mjx.step(m, x.replace(ctrl=u[i])), d)
+
+        self.single, self.parallel = jax.jit(jax.vmap(run)), jax.pmap(jax.vmap(run))
+        d0 = mjx.make_data(m).replace(qpos=jnp.asarray(body.home_qpos, jnp.float32))
+        self.data = jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x, (batch,) + x.shape), d0)
+        shape = (batch, steps, m.nu)
+        self.controls = {"zero": jnp.zeros(shape, d0.ctrl.dtype)}
+        if replay is not None:
+            self.controls["replay"] = jnp.asarray(np.broadcast_to(replay[:steps], shape), d0.ctrl.dtype)
+        self.ready = False
+
+    def call(self, u: Any) -> Any:
+        from quadgait import devices
+
+        return devices.map_batch(self.single, self.parallel, (self.data, u), self.batch)
+
+    def compile(self) -> float:
+        """The first call, as for the fused rollout: compile (or load), one run."""
+        t0 = time.perf_counter()
+        self.call(self.controls["zero"])
+        self.ready = True
+        return time.perf_counter() - t0
+
+    def measure(self, name: str = "zero") -> dict[str, Any]:
+        if not self.ready:
+            self.compile()
+        u = self.controls[name]
+        last: dict[str, Any] = {}
+        best, calls = best_time(lambda: last.update(d=self.call(u)))
+        qpos = np.asarray(last["d"].qpos)
+        return {
+            "steps_per_s": self.batch * self.steps / best,
+            "run_s": best,
+            "calls": calls,
+            "finite": bool(np.all(np.isfinite(qpos))),
+            "trunk_height_end_m": float(np.mean(qpos[:, 2])),
+        }
+
+
+def rollout_open_loop(body: Any, batch: int, steps: int, nthread: int, replay: np.ndarray | None = None) -> dict[str, Any]:
+    """``mujoco.rollout`` open loop from B copies of the home pose on ``nthread`` threads.
+
+    Timed with zero control, and with :func:`replay_controls` (``replay_steps_per_s``) when given.
+    """
+    import mujoco
+    from mujoco import rollout as mj_rollout
+
+    m = body.mj_model
+    d = mujoco.MjData(m)
+    d.qpos[:] = body.home_qpos
+    mujoco.mj_forward(m, d)
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    state0 = np.empty(mujoco.mj_stateSize(m, spec))
+    mujoco.mj_getState(m, d, state0, spec)
+    initial = np.tile(state0, (batch, 1))
+    controls = {"zero": np.zeros((batch, steps, m.nu))}
+    if replay is not None:
+        controls["replay"] = np.ascontiguousarray(np.broadcast_to(replay[:steps], (batch, steps, m.nu)))
+    out = np.empty((batch, steps, state0.shape[0]))
+    sensors = np.empty((batch, steps, m.nsensordata))
+    datas = [mujoco.MjData(m) for _ in range(nthread)]
+    pool = mj_rollout.Rollout(nthread=nthread)
+    result: dict[str, Any] = {"nthread": nthread}
+    try:
+        for name, control in controls.items():
+            def call() -> None:
+                pool.rollout(m, datas, initial, control, state=out, sensordata=sensors)
+
+            call()  # warm the pool
+            best, calls = best_time(call)
+            prefix = "" if name == "zero" else f"{name}_"
+            result.update({f"{prefix}steps_per_s": batch * steps / best, f"{prefix}run_s": best, f"{prefix}calls": calls})
+    finally:
+        pool.close()
+    return result
+
