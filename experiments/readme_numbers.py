@@ -8,7 +8,8 @@ Runs, each in a fresh process:
    time and the compile note it prints;
 3. ``quadgait run`` (Table 1, MJX, 8 s) with an empty cache: its printout.
 
-Writes ``docs/readme_numbers.json`` (with the CPU and the package version) and prints it. The
+Writes ``docs/readme_numbers.json`` (with the CPU and the package version) and prints it, and
+copies the MuJoCo C demo's footfall heatmap to ``docs/demo_heatmap.png``. The
 MuJoCo C counts are deterministic on one machine (``tests/test_docs.py`` checks the README's
 against a fresh run); MJX's may differ on another CPU, and every wall time depends on the machine
 and its load. Usage: ``python experiments/readme_numbers.py [--out docs/readme_numbers.json]``.
@@ -65,6 +66,11 @@ def main() -> None:
                                    f"{tmp}/cache-{engine}")
             note = next((ln.strip() for ln in text.splitlines() if ln.strip().startswith(("MJX", "MuJoCo C"))), "")
             result[f"demo_{engine}"] = {"counts": _counts(text), "wall_s": round(wall, 1), "compile_note": note}
+            if engine == "mujoco":
+                import shutil
+
+                shutil.copy(Path(tmp) / "demo-mujoco" / "_plots" / "heatmap_load_feedback_gain_hip_target_stance.png",
+                            Path(args.out).parent / "demo_heatmap.png")
             print(f"demo {engine}: {wall:.1f} s; {text.splitlines()[1] if len(text.splitlines()) > 1 else ''}",
                   flush=True)
         text, wall = _quadgait(["run"], f"{tmp}/cache-run")

@@ -77,6 +77,7 @@ def quick_result():
     return bench.run_benchmark(quick=True, progress=False)
 
 
+@pytest.mark.slow
 def test_quick_benchmark_returns_every_figure(quick_result):
     r = quick_result
     batches = r["settings"]["batches"]

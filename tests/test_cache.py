@@ -6,6 +6,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 
 _RUN = """
 import json, time
@@ -27,6 +28,7 @@ def _run(cache: str) -> dict:
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
+@pytest.mark.slow
 def test_a_saved_program_loads_in_a_new_process_and_gives_the_same_numbers(tmp_path):
     cache = tmp_path / "jax"
     first = _run(str(cache))

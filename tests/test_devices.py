@@ -99,6 +99,7 @@ print(json.dumps(r.recording.trunk_pos[:, -1].tolist()))
 """
 
 
+@pytest.mark.slow
 def test_the_device_split_changes_numbers_only_by_rounding():
     """2 devices x 2 sets against 1 device x 2 sets: float32 rounding, not bit for bit.
 

@@ -41,6 +41,7 @@ def _readme_demo_counts() -> dict[str, int]:
     return {name: int(n) for name, n in re.findall(r"(\w+) (\d+)", quoted)}
 
 
+@pytest.mark.slow
 def test_the_readme_demo_counts_are_a_fresh_runs(tmp_path, capsys):
     """The demo's gait counts the README quotes are what `quadgait demo --engine mujoco` prints now
     (MuJoCo C: deterministic on one machine), and what experiments/readme_numbers.py recorded."""

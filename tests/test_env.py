@@ -180,6 +180,7 @@ def test_another_controller_couples_through_sensors_and_physics_step(env):
     np.testing.assert_array_equal(np.asarray(again_height), np.asarray(height))
 
 
+@pytest.mark.slow
 def test_grad_of_distance_matches_finite_differences(table1_scalars, batch6):
     """jax.grad of the 0.2 s distance through env.reset / env.step (differentiable physics).
 
@@ -203,6 +204,7 @@ def test_grad_of_distance_matches_finite_differences(table1_scalars, batch6):
     assert g == pytest.approx(fd_theta, rel=0.05)
 
 
+@pytest.mark.slow
 def test_reverse_mode_through_the_default_physics_stops_at_the_solver_loop(table1_scalars):
     """The default env is simulate's step, bit for bit; jax.grad through it works while no
     derivative reaches mjx.step (k2: exactly 0) and raises at the solver's while_loop otherwise."""

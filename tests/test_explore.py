@@ -295,6 +295,7 @@ def test_serve_simulates_a_clicked_set_on_demand(browser, tiny, table):
         server.server_close()
 
 
+@pytest.mark.slow
 def test_ramp_and_atlas_pages(browser, tmp_path):
     ramp_dir, atlas_dir = tmp_path / "ramp", tmp_path / "atlas"
     quadgait(["ramp", "--speed", "0.3:0.5", "--ramp-time", "2", "--hold", "0.5", "--window-length", "1", "--set",

@@ -238,6 +238,7 @@ def test_ramp_cli_runs_resumes_and_writes_its_tables(capsys, tmp_path):
     pd.testing.assert_frame_equal(pd.read_parquet(out), windows)
 
 
+@pytest.mark.slow
 def test_mjx_runs_a_profile_in_its_fused_step(monkeypatch, batch4):
     """MJX: a constant profile through the profile machinery is the constant run bit for bit (the
     conftest batch); a ramped k2 changes only its own set."""

@@ -164,6 +164,7 @@ def test_without_ray_the_error_says_what_to_install(monkeypatch):
         ray_map_chunks("auto")
 
 
+@pytest.mark.slow
 def test_a_sweep_through_ray_gives_the_same_table(cluster, reference, tmp_path):
     assert cluster_cpus(cluster.address) == 2
     out = tmp_path / "ray"
@@ -209,6 +210,7 @@ def _killing_a_worker(cluster, out: Path | None = None):
         thread.join(timeout=10)
 
 
+@pytest.mark.slow
 @needs_proc
 def test_a_worker_killed_mid_chunk_is_rerun_and_nothing_is_lost(cluster, reference, tmp_path):
     out = tmp_path / "killed"
@@ -263,6 +265,7 @@ def test_a_worker_with_a_different_model_file_refuses(cluster):
         list(ray_map_chunks(cluster.address)(spec, blocks[:1], other))
 
 
+@pytest.mark.slow
 def test_local_starts_and_stops_its_own_ray(tmp_path):
     spec, blocks = _blocks(dataclasses.replace(SPEC, model=str(tmp_path / "missing.xml")))
     with pytest.raises(sw.SweepError, match="cannot read model file"):
@@ -287,6 +290,7 @@ _DRIVER = textwrap.dedent("""
 """)
 
 
+@pytest.mark.slow
 def test_ctrl_c_stops_the_driver_and_the_output_resumes(cluster, reference, tmp_path):
     # 60 chunks of SPEC's shape (compiled and cached already): enough that the sweep is
     # still running when the first chunk file appears and SIGINT is sent.

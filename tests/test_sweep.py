@@ -65,6 +65,7 @@ def test_rerun_is_a_no_op_and_identical(finished, capsys):
     pd.testing.assert_frame_equal(sw.read_sweep(finished), before)
 
 
+@pytest.mark.slow
 def test_kill_in_the_middle_then_resume_gives_the_same_table(finished, tmp_path):
     out = tmp_path / "killed"
     cmd = [sys.executable, "-m", "quadgait.cli", "sweep", *ARGS, "--out", str(out), "--quiet", "--no-plot"]
@@ -248,3 +249,73 @@ def test_sweep_params_applies_the_files_meta_run_settings(tmp_path, capsys):
     assert "settings from gaits/trot.toml [meta]: engine mujoco" in text and "window" not in text.splitlines()[0]
     spec = json.loads((out / "_manifest.json").read_text())["spec"]
     assert spec["engine"] == "mujoco" and spec["duration"] == 2.0 and spec["window"] == 1.0
+
+
+def test_a_damaged_chunk_is_found_on_resume_and_run_again(tmp_path):
+    """A chunk file cut to half its bytes (a bad copy) fails its record's checksum: the resume says so
+    in one line, runs that chunk again, and the table is the one of a clean run."""
+    calls = []
+    sw.run_sweep(_spec(), tmp_path, run=_fake_runner(calls))
+    whole = sw.read_sweep(tmp_path)
+    damaged = sw.chunk_path(tmp_path, 1)
+    damaged.write_bytes(damaged.read_bytes()[: damaged.stat().st_size // 2])
+    notes, calls[:] = [], []
+    report = sw.run_sweep(_spec(), tmp_path, run=_fake_runner(calls), on_note=notes.append)
+    assert calls == [[2, 3]] and report.chunks_run == 1 and report.chunks_skipped == 2
+    assert len(notes) == 1 and "chunk 1" in notes[0] and "damaged" in notes[0] and "running it again" in notes[0]
+    pd.testing.assert_frame_equal(sw.read_sweep(tmp_path), whole)
+    assert json.loads(sw.record_path(tmp_path, 1).read_text())["rows"] == 2
+
+
+def test_a_chunk_claimed_by_a_live_process_is_left_to_it_and_a_dead_ones_claim_is_taken_over(tmp_path):
+    """Two processes on one directory: a chunk whose lock file names a live process is not run here
+    (and said so); one whose process is dead is claimed and run."""
+    import socket
+
+    sw.prepare_output(tmp_path, sw.validate_spec(_spec()), default_body(), False)
+    live = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    try:
+        for k, pid in ((0, live.pid), (2, dead.pid)):
+            (tmp_path / f".chunk-{k:05d}.lock").write_text(json.dumps({"host": socket.gethostname(), "pid": pid,
+                                                                        "time": time.time()}))
+        calls, notes = [], []
+        report = sw.run_sweep(_spec(), tmp_path, run=_fake_runner(calls), on_note=notes.append)
+        assert calls == [[2, 3], [4]] and report.chunks_run == 2  # chunk 0 is the live process's
+        assert sw.finished_chunks(tmp_path) == {1, 2} and notes and "1 chunk(s) were run by another process" in notes[0]
+        assert not (tmp_path / ".chunk-00002.lock").exists() and (tmp_path / ".chunk-00000.lock").exists()
+    finally:
+        live.kill()
+        live.wait()
+    calls = []
+    report = sw.run_sweep(_spec(), tmp_path, run=_fake_runner(calls))  # its process gone: chunk 0 runs now
+    assert calls == [[0, 1]] and list(sw.read_sweep(tmp_path)["set_id"]) == [0, 1, 2, 3, 4]
+
+
+def _slow_sweep(out: str, log: str) -> None:
+    """One of two processes sweeping one directory at once (fake runs of 0.3 s that log their sets)."""
+    def run(spec, sets, body):
+        with open(log, "a") as f:
+            f.write(" ".join(map(str, sets.index)) + "\n")
+        time.sleep(0.3)
+        return _fake_runner([])(spec, sets, body)
+
+    sw.run_sweep(_spec(axes=(sw.parse_axis("k2=0:0.1:12"),)), out, run=run)
+
+
+def test_two_processes_on_one_directory_never_run_a_chunk_twice(tmp_path):
+    import multiprocessing
+
+    log = tmp_path / "log.txt"
+    out = tmp_path / "out"
+    ctx = multiprocessing.get_context("spawn")
+    procs = [ctx.Process(target=_slow_sweep, args=(str(out), str(log))) for _ in range(2)]
+    for p in procs:
+        p.start()
+    for p in procs:
+        p.join(120)
+    assert all(p.exitcode == 0 for p in procs)
+    runs = log.read_text().split("\n")[:-1]
+    assert sorted(runs) == sorted(set(runs)) and len(runs) == 6  # 6 chunks of 2 sets, each run once
+    assert list(sw.read_sweep(out)["set_id"]) == list(range(12))

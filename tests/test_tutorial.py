@@ -15,6 +15,7 @@ import sys
 from pathlib import Path
 
 import nbformat
+import pytest
 from nbclient import NotebookClient
 
 NOTEBOOK = Path(__file__).resolve().parents[1] / "docs" / "tutorial.ipynb"
@@ -46,6 +47,7 @@ def test_stored_notebook_is_clean():
     assert nb.metadata["kernelspec"]["name"] == "python3"
 
 
+@pytest.mark.slow
 def test_tutorial_runs_tiny(tmp_path, monkeypatch):
     # The kernel inherits this environment: tiny sizes, headless matplotlib, temporary files under tmp_path.
     monkeypatch.setenv("QUADGAIT_TUTORIAL_DURATION", str(DURATION))

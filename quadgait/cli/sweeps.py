@@ -270,8 +270,8 @@ def _run_sweep_cli(spec, out: Path, *, overwrite: bool, plot: bool, quiet: bool,
     from quadgait.workflows import sweep as sw
 
     report = _chunked(lambda on_start, progress: sw.run_sweep(
-        spec, out, overwrite=overwrite, on_start=on_start, progress=progress, map_chunks=map_chunks),
-        out, quiet, "set", "sweep")
+        spec, out, overwrite=overwrite, on_start=on_start, progress=progress, map_chunks=map_chunks,
+        on_note=lambda line: click.echo(f"quadgait: {line}", err=True)), out, quiet, "set", "sweep")
     table = sw.read_sweep(out)
     counts = table["gait"].value_counts()
     if report.chunks_run:

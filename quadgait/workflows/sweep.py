@@ -87,6 +87,7 @@ MANIFEST = "_manifest.json"
 DEMO_SWEEP = asset("demo_sweep.toml")
 PLOTS = "_plots"
 _CHUNK_RE = re.compile(r"^chunk-(\d{5,})\.parquet$")
+_RECORD_RE = re.compile(r"^_chunk-(\d{5,})\.json$")
 
 
 def _chunk_inputs(spec: SweepSpec, sets, body: Body) -> tuple[Params, np.ndarray, Any]:
@@ -181,10 +182,104 @@ def write_atomic(path: Path, write: Callable[[Path], None]) -> None:
     os.replace(tmp, path)
 
 
+def record_path(out: Path, index: int) -> Path:
+    """A chunk's record (rows, bytes, sha256): beside it, ``_``-prefixed so that readers of the
+    directory's Parquet files skip it."""
+    return out / f"_chunk-{index:05d}.json"
+
+
+def _digest(path: Path) -> tuple[int, str]:
+    import hashlib
+
+    data = path.read_bytes()
+    return len(data), hashlib.sha256(data).hexdigest()
+
+
 def write_chunk(out: Path, index: int, table) -> Path:
+    """Write a chunk's table, then its record (rows, bytes, sha256), each atomically."""
     path = chunk_path(out, index)
     write_atomic(path, lambda p: table.to_parquet(p, index=False))
+    size, sha = _digest(path)
+    record = {"rows": len(table), "bytes": size, "sha256": sha}
+    write_atomic(record_path(out, index), lambda p: p.write_text(json.dumps(record)))
     return path
+
+
+def check_chunk(out: Path, index: int) -> str | None:
+    """Why chunk ``index`` in ``out`` cannot be trusted (None: it can): its bytes against its record,
+    or, for a chunk written before records (quadgait <= 0.5.0), whether Parquet can read it."""
+    path = chunk_path(out, index)
+    try:
+        record = json.loads(record_path(out, index).read_text())
+    except FileNotFoundError:
+        record = None
+    except (OSError, json.JSONDecodeError):
+        return "its record is unreadable"
+    if record is None:
+        import pyarrow.parquet as pq
+
+        try:
+            pq.read_metadata(path)
+        except Exception:  # noqa: BLE001 - any unreadable file is a damaged chunk
+            return "it has no record and Parquet cannot read it"
+        return None
+    size, sha = _digest(path)
+    if size != record.get("bytes"):
+        return f"{size} bytes where its record says {record.get('bytes')}"
+    if sha != record.get("sha256"):
+        return "its checksum differs from its record"
+    return None
+
+
+LOCK_STALE_S = 3600.0  # a claim on another host older than this is taken over (its process is presumed dead)
+
+
+def _lock_path(out: Path, index: int) -> Path:
+    return out / f".chunk-{index:05d}.lock"
+
+
+def claim_chunk(out: Path, index: int) -> bool:
+    """Claim chunk ``index`` for this process (a lock file made with O_EXCL, holding host and pid).
+
+    False when another live process holds it: on this host, one whose pid still runs; on
+    another (a cluster's shared disk), one whose claim is younger than :data:`LOCK_STALE_S`.
+    A claim of a dead process is taken over."""
+    import socket
+
+    lock = _lock_path(out, index)
+    me = {"host": socket.gethostname(), "pid": os.getpid(), "time": time.time()}
+    for _ in range(2):
+        try:
+            fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+        except FileExistsError:
+            try:
+                held = json.loads(lock.read_text())
+            except (OSError, json.JSONDecodeError):
+                held = {}
+            if held.get("host") == me["host"] and held.get("pid") == me["pid"]:
+                return True
+            if held.get("host") == me["host"] and isinstance(held.get("pid"), int):
+                try:
+                    os.kill(held["pid"], 0)
+                    alive = True
+                except ProcessLookupError:
+                    alive = False
+                except PermissionError:
+                    alive = True
+            else:
+                alive = time.time() - float(held.get("time", 0.0)) < LOCK_STALE_S
+            if alive:
+                return False
+            lock.unlink(missing_ok=True)  # a dead process's claim
+            continue
+        with os.fdopen(fd, "w") as f:
+            f.write(json.dumps(me))
+        return True
+    return False
+
+
+def release_chunk(out: Path, index: int) -> None:
+    _lock_path(out, index).unlink(missing_ok=True)
 
 
 def read_manifest(out: str | Path) -> dict[str, Any]:
@@ -238,9 +333,27 @@ def prepare_output(out: Path, spec: SweepSpec, body: Body, overwrite: bool) -> s
             raise SweepError(f"{str(out)!r} holds chunk files but no {MANIFEST}; use --overwrite or another --out")
         clear_output(out)
     ensure_writable_dir(out)
-    for stale in out.glob(".chunk-*.tmp"):  # left by a kill during a write
-        stale.unlink()
+    for stale in [*out.glob(".chunk-*.tmp"), *out.glob("._chunk-*.tmp")]:  # left by a kill during a write
+        if not _pid_alive(stale.name.rsplit(".", 2)[-2]):  # not another live process's write in flight
+            stale.unlink(missing_ok=True)
     return finished_chunks(out)
+
+
+def _pid_alive(text: str) -> bool:
+    """Whether the process ``text`` (a pid on this host) runs, other than this one."""
+    try:
+        pid = int(text)
+    except ValueError:
+        return False
+    if pid == os.getpid():
+        return False
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
 
 
 def ensure_writable_dir(out: Path, error: type[QuadgaitError] = SweepError) -> None:
@@ -257,7 +370,8 @@ def ensure_writable_dir(out: Path, error: type[QuadgaitError] = SweepError) -> N
 def clear_output(out: Path) -> None:
     """Remove a sweep's own files (chunks, manifest, plots, temporaries) and nothing else."""
     for p in out.iterdir():
-        if _CHUNK_RE.match(p.name) or p.name == MANIFEST or (p.name.startswith((".chunk-", f".{MANIFEST}")) and p.name.endswith(".tmp")):
+        if (_CHUNK_RE.match(p.name) or _RECORD_RE.match(p.name) or p.name == MANIFEST
+                or (p.name.startswith((".chunk-", "._chunk-", f".{MANIFEST}")) and p.name.endswith((".tmp", ".lock")))):
             p.unlink()
     if (out / PLOTS).is_dir():
         shutil.rmtree(out / PLOTS)
@@ -315,6 +429,7 @@ def run_sweep(
     on_start: Callable[[int, int], None] | None = None,
     run: Callable[[SweepSpec, Any, Body], Any] | None = None,
     map_chunks: ChunkMap | None = None,
+    on_note: Callable[[str], None] | None = None,
 ) -> SweepReport:
     """Run (or resume) a sweep into ``out``.
 
@@ -325,7 +440,14 @@ def run_sweep(
     :func:`run_chunk` for one chunk; ``map_chunks`` replaces the whole loop (it gets the
     pending ``(index, sets)`` blocks and yields ``(index, table)`` in any order, e.g.
     from a cluster: :mod:`quadgait.workflows.distributed`). Either way, this process writes every
-    chunk file, atomically, as its table arrives.
+    chunk file, atomically, as its table arrives, with its record (rows, bytes, sha256:
+    :func:`write_chunk`).
+
+    Nothing lost, nothing done twice: on a resume every finished chunk is checked against its
+    record (:func:`check_chunk`) and a damaged one runs again (``on_note`` says so, one line).
+    Each chunk is claimed (:func:`claim_chunk`, a lock file) just before it runs, so two processes
+    on one directory (or a cluster's shared disk) share its chunks; those another process holds
+    are left to it, and ``on_note`` says how many.
     """
     spec = validate_spec(spec)
     body = spec.body()
@@ -336,6 +458,14 @@ def run_sweep(
     total = len(sets)
     n_chunks = math.ceil(total / spec.chunk)
     done &= set(range(n_chunks))
+    for k in sorted(done):  # a chunk file that does not match its record (a bad copy, a cut write) runs again
+        why = check_chunk(out, k)
+        if why is not None:
+            if on_note:
+                on_note(f"chunk {k} in {out} is damaged ({why}): running it again")
+            chunk_path(out, k).unlink(missing_ok=True)
+            record_path(out, k).unlink(missing_ok=True)
+            done.discard(k)
     if not (out / MANIFEST).exists():
         write_atomic(out / MANIFEST, lambda p: p.write_text(json.dumps(manifest(spec, body, total), indent=2)))
     todo = [(k, _block(sets, spec.chunk, k)) for k in range(n_chunks) if k not in done]
@@ -348,15 +478,27 @@ def run_sweep(
         else:
             map_chunks = map_chunks_locally
     sizes = {k: len(block) for k, block in todo}
+    elsewhere: list[int] = []  # chunks another process holds (its lock file): not run here
+
+    def claimed():  # claims each chunk as the map reaches it, so that two processes share the chunks
+        for k, block in todo:
+            if chunk_path(out, k).exists() and check_chunk(out, k) is None:  # finished by another process meanwhile
+                elsewhere.append(k)
+            elif claim_chunk(out, k):
+                yield k, block
+            else:
+                elsewhere.append(k)
+
     start = time.perf_counter()
     env_steps = sets_run = 0
     walls: list[float] = []
-    chunks = map_chunks(spec, todo, body)
+    chunks = map_chunks(spec, claimed(), body)
     try:
         for k, table in chunks:
             if k not in sizes:
                 raise SweepError(f"chunk {k} was not asked for")
             write_chunk(out, k, table)
+            release_chunk(out, k)
             env_steps += int(table.attrs.get("env_steps", 0))
             walls.append(float(table.attrs.get("wall_s", math.nan)))
             sets_run += sizes.pop(k)
@@ -364,13 +506,21 @@ def run_sweep(
                 progress(len(table))
     finally:
         getattr(chunks, "close", lambda: None)()  # lets a cluster map stop submitting at once
+        for k in sizes:  # claimed here but not finished (an error or an interrupt): free them for a rerun
+            if k not in elsewhere:
+                release_chunk(out, k)
+    for k in elsewhere:
+        sizes.pop(k, None)
     if sizes:
         raise SweepError(f"{len(sizes)} chunk(s) did not return: {sorted(sizes)[:5]}")
+    if elsewhere and on_note:
+        on_note(f"{len(elsewhere)} chunk(s) were run by another process on {out}: rerun once it is done "
+                "to see the whole table")
     return SweepReport(
         out=out,
         n_sets=total,
         n_chunks=n_chunks,
-        chunks_run=len(todo),
+        chunks_run=len(todo) - len(elsewhere),
         chunks_skipped=len(done),
         sets_run=sets_run,
         env_steps=env_steps,
