@@ -146,6 +146,20 @@ def run_candidates(unit: np.ndarray, headline: hl.Headline, seeds, duration: flo
     return runs, cons
 
 
+def _save_round(out: Path, g: int, unit: np.ndarray, runs: pd.DataFrame, cons: pd.DataFrame, state: dict) -> dict:
+    """Keep round ``g``'s runs and candidates (their unit vectors as columns) in ``out``, then the
+    optimiser state after it (so that a stop loses at most the round in flight); the new state."""
+    cons.insert(0, "round", g)
+    for j, n in enumerate(NAMES):
+        cons[n] = unit[:, j]
+    runs.insert(0, "round", g)
+    _atomic(out / f"runs-{g:04d}.parquet", lambda p: runs.to_parquet(p, index=False))
+    _atomic(out / f"candidates-{g:04d}.parquet", lambda p: cons.to_parquet(p, index=False))
+    state = {**state, "round": g + 1, "runs": state["runs"] + len(runs)}
+    _atomic(out / "state.pkl", lambda p: p.write_bytes(pickle.dumps(state)))
+    return state
+
+
 def screen(args) -> None:
     import cma
 
@@ -184,16 +198,9 @@ def screen(args) -> None:
         scores = cons["score"].to_numpy()
         for i, e in enumerate(state["es"]):
             e.tell(list(units[i]), list(scores[i * args.population:(i + 1) * args.population]))
-        cons.insert(0, "round", g)
-        cons.insert(1, "island", np.repeat(state["islands"], args.population))
-        for j, n in enumerate(NAMES):
-            cons[n] = unit[:, j]
-        runs.insert(0, "round", g)
+        cons.insert(0, "island", np.repeat(state["islands"], args.population))
         wall = time.perf_counter() - t0
-        _atomic(out / f"runs-{g:04d}.parquet", lambda p: runs.to_parquet(p, index=False))
-        _atomic(out / f"candidates-{g:04d}.parquet", lambda p: cons.to_parquet(p, index=False))
-        state = {**state, "round": g + 1, "runs": state["runs"] + len(runs), "wall_s": state["wall_s"] + wall}
-        _atomic(state_path, lambda p: p.write_bytes(pickle.dumps(state)))
+        state = _save_round(out, g, unit, runs, cons, {**state, "wall_s": state["wall_s"] + wall})
         best = cons.sort_values("score").iloc[0]
         print(f"round {g}: {len(runs)} runs in {wall:.0f} s (total {state['runs']} runs, {state['wall_s'] / 60:.1f} "
               f"min); best {best['score']:.3f} ({best['island']}, {best['met']}/9 met); island bests "
@@ -206,32 +213,39 @@ def screened(out: Path) -> pd.DataFrame:
     return pd.concat([pd.read_parquet(f) for f in files], ignore_index=True) if files else pd.DataFrame()
 
 
-def confirm(args) -> None:
-    out = Path(args.out)
-    path = out / "confirm.parquet"
+def confirm_candidates(cand: pd.DataFrame, folder: Path, starts: int, seed_key: list[int], labels: dict[str, str],
+                       args, what: str) -> None:
+    """Run ``cand`` (best first) again on 12 s runs from ``starts`` new starts, in batches, into
+    ``folder/confirm.parquet`` (with ``labels``: new column -> column of ``cand``) and
+    ``folder/confirm-runs-<i>.parquet``; resumes after the candidates confirmed before a stop."""
+    path = folder / "confirm.parquet"
     done = pd.read_parquet(path) if path.exists() else pd.DataFrame()
-    cand = screened(out).sort_values("score")
-    cand = cand.drop_duplicates(subset=NAMES).head(args.confirm).reset_index(drop=True)
-    headline = hl.Headline(commands=args.commands, starts=args.confirm_starts)
-    seeds = np.random.SeedSequence([args.seed, 10**6]).generate_state(headline.starts).astype(np.int64)
+    headline = hl.Headline(commands=args.commands, starts=starts)
+    seeds = np.random.SeedSequence(seed_key).generate_state(headline.starts).astype(np.int64)
     rows = [done] if len(done) else []
-    start = len(done)  # candidates confirmed before a stop
-    for i in range(start, len(cand), args.confirm_batch):
+    for i in range(len(done), len(cand), args.confirm_batch):
         part = cand.iloc[i:i + args.confirm_batch]
         t0 = time.perf_counter()
         runs, cons = run_candidates(part[NAMES].to_numpy(), headline, seeds, 12.0, 8.0)
-        cons.insert(0, "screen_round", part["round"].to_numpy())
-        cons.insert(1, "screen_score", part["score"].to_numpy())
-        cons.insert(2, "island", part["island"].to_numpy())
+        for at, (new, old) in enumerate(labels.items()):
+            cons.insert(at, new, part[old].to_numpy())
         for n in NAMES:
             cons[n] = part[n].to_numpy()
         runs.insert(0, "confirm_index", i + runs["candidate"].to_numpy())
-        _atomic(out / f"confirm-runs-{i:04d}.parquet", lambda p: runs.to_parquet(p, index=False))
+        _atomic(folder / f"confirm-runs-{i:04d}.parquet", lambda p: runs.to_parquet(p, index=False))
         rows.append(cons)
         table = pd.concat(rows, ignore_index=True)
         _atomic(path, lambda p: table.to_parquet(p, index=False))
-        print(f"confirm {i + len(part)}/{len(cand)}: {len(runs)} runs of 12 s in {time.perf_counter() - t0:.0f} s; "
-              f"best {table['score'].min():.3f}", flush=True)
+        print(f"{what} {i + len(part)}/{len(cand)}: {len(runs)} runs of 12 s in {time.perf_counter() - t0:.0f} s; "
+              f"best {table['score'].min():.3f}, passes {int(table['passes'].sum())}/{len(table)}", flush=True)
+
+
+def confirm(args) -> None:
+    out = Path(args.out)
+    cand = screened(out).sort_values("score")
+    cand = cand.drop_duplicates(subset=NAMES).head(args.confirm).reset_index(drop=True)
+    confirm_candidates(cand, out, args.confirm_starts, [args.seed, 10**6],
+                       {"screen_round": "round", "screen_score": "score", "island": "island"}, args, "confirm")
 
 
 def refine(args) -> None:
@@ -267,15 +281,8 @@ def refine(args) -> None:
         seeds = np.random.SeedSequence([args.seed, 2 * 10**6, g]).generate_state(headline.starts).astype(np.int64)
         runs, cons = run_candidates(unit, headline, seeds, 12.0, 8.0)
         state["es"].tell(list(unit), list(cons["score"].to_numpy()))
-        cons.insert(0, "round", g)
-        for j, n in enumerate(NAMES):
-            cons[n] = unit[:, j]
-        runs.insert(0, "round", g)
         wall = time.perf_counter() - t0
-        _atomic(out / f"runs-{g:04d}.parquet", lambda p: runs.to_parquet(p, index=False))
-        _atomic(out / f"candidates-{g:04d}.parquet", lambda p: cons.to_parquet(p, index=False))
-        state = {**state, "round": g + 1, "runs": state["runs"] + len(runs), "wall_s": state["wall_s"] + wall}
-        _atomic(state_path, lambda p: p.write_bytes(pickle.dumps(state)))
+        state = _save_round(out, g, unit, runs, cons, {**state, "wall_s": state["wall_s"] + wall})
         print(f"refine {g}: {len(runs)} runs of 12 s in {wall:.0f} s (total {state['runs']} runs, "
               f"{state['wall_s'] / 60:.1f} min); best {cons['score'].min():.3f}, median {cons['score'].median():.3f}, "
               f"passes {int(cons['passes'].sum())}/{len(cons)}", flush=True)
@@ -287,30 +294,11 @@ def refine_confirm(args) -> None:
     files = sorted(out.glob("candidates-*.parquet"))
     if not files or not args.refine_confirm:
         return
-    path = out / "confirm.parquet"
-    done = pd.read_parquet(path) if path.exists() else pd.DataFrame()
     cand = pd.concat([pd.read_parquet(f) for f in files], ignore_index=True)
     cand = cand.sort_values(["score", "round"], ascending=[True, False]).drop_duplicates(subset=NAMES)
     cand = cand.head(args.refine_confirm).reset_index(drop=True)
-    headline = hl.Headline(commands=args.commands, starts=args.refine_confirm_starts)
-    seeds = np.random.SeedSequence([args.seed, 3 * 10**6]).generate_state(headline.starts).astype(np.int64)
-    rows = [done] if len(done) else []
-    for i in range(len(done), len(cand), args.confirm_batch):
-        part = cand.iloc[i:i + args.confirm_batch]
-        t0 = time.perf_counter()
-        runs, cons = run_candidates(part[NAMES].to_numpy(), headline, seeds, 12.0, 8.0)
-        cons.insert(0, "refine_round", part["round"].to_numpy())
-        cons.insert(1, "refine_score", part["score"].to_numpy())
-        for n in NAMES:
-            cons[n] = part[n].to_numpy()
-        runs.insert(0, "confirm_index", i + runs["candidate"].to_numpy())
-        _atomic(out / f"confirm-runs-{i:04d}.parquet", lambda p: runs.to_parquet(p, index=False))
-        rows.append(cons)
-        table = pd.concat(rows, ignore_index=True)
-        _atomic(path, lambda p: table.to_parquet(p, index=False))
-        print(f"refine confirm {i + len(part)}/{len(cand)}: {len(runs)} runs of 12 s in "
-              f"{time.perf_counter() - t0:.0f} s; best {table['score'].min():.3f}, "
-              f"passes {int(table['passes'].sum())}/{len(table)}", flush=True)
+    confirm_candidates(cand, out, args.refine_confirm_starts, [args.seed, 3 * 10**6],
+                       {"refine_round": "round", "refine_score": "score"}, args, "refine confirm")
 
 
 def _state(out: Path) -> dict:
