@@ -317,8 +317,18 @@ def report(args) -> None:
     state = _state(out)
     print(f"screen: {state['round']} rounds, {state['runs']} runs of 8 s, {state['wall_s'] / 60:.1f} min")
     cols = list(hl.CONSTRAINTS)
-    for name, table in (("screen", cand), ("confirm", pd.read_parquet(out / "confirm.parquet")
-                                           if (out / "confirm.parquet").exists() else None)):
+
+    def read(path: Path):
+        return pd.read_parquet(path) if path.exists() else None
+
+    refined = sorted((out / "refine").glob("candidates-*.parquet"))
+    refined = pd.concat([pd.read_parquet(f) for f in refined], ignore_index=True) if refined else None
+    refine_state = pickle.loads((out / "refine" / "state.pkl").read_bytes()) if (out / "refine" / "state.pkl").exists() else None
+    if refine_state:
+        print(f"refine: {refine_state['round']} rounds, {refine_state['runs']} runs of 12 s, "
+              f"{refine_state['wall_s'] / 60:.1f} min")
+    for name, table in (("screen", cand), ("confirm", read(out / "confirm.parquet")), ("refine", refined),
+                        ("refine_confirm", read(out / "refine" / "confirm.parquet"))):
         if table is None or not len(table):
             continue
         print(f"\n{name}: {len(table)} candidates; share meeting each constraint:")
@@ -328,8 +338,8 @@ def report(args) -> None:
         front = _front(table[cols].to_numpy())
         print(f"non-dominated constraint vectors: {len(front)}")
         if args.export:
-            keep = ["score", "met", *cols, *(c + "_met" for c in cols), "gaits_K", "gaits_control", "speed_K", "island"]
-            keep += ["screen_round"] if "screen_round" in table else ["round"]
+            keep = ["score", "met", *cols, *(c + "_met" for c in cols), "gaits_K", "gaits_control", "speed_K"]
+            keep += [c for c in ("island", "screen_round", "refine_round", "round") if c in table]
             rows = table.sort_values("score")[keep + hc_names()]
             for c in ("gaits_K", "gaits_control"):
                 rows[c] = rows[c].map(lambda v: " ".join(v))
@@ -343,6 +353,17 @@ def report(args) -> None:
                    "confirm": {"candidates": int(len(pd.read_parquet(out / "confirm.parquet"))), "runs": confirm_runs,
                                "run_s": 12.0},
                    "settings": json.loads((out / "screen" / "settings.json").read_text())}
+        if refine_state:
+            done = read(out / "refine" / "confirm.parquet")
+            summary["refine"] = {"rounds": refine_state["round"], "runs": refine_state["runs"], "run_s": 12.0,
+                                 "wall_min": round(refine_state["wall_s"] / 60, 1), "candidates": len(refined),
+                                 "passes": int(refined["passes"].sum()), "settings": refine_state["settings"],
+                                 "share_met": {c: round(float(refined[c + "_met"].mean()), 3) for c in cols}}
+            if done is not None:
+                runs = sum(len(pd.read_parquet(f, columns=["candidate"]))
+                           for f in (out / "refine").glob("confirm-runs-*.parquet"))
+                summary["refine_confirm"] = {"candidates": len(done), "runs": runs, "run_s": 12.0,
+                                             "passes": int(done["passes"].sum())}
         (Path(args.export) / "headline_campaign.json").write_text(json.dumps(summary, indent=1))
         print(f"exported to {args.export}")
 
