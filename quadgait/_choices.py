@@ -60,7 +60,7 @@ CPG_INTEGRATOR = "exponential"
 # Which gait a table's reader (a plot, an objective) takes: the footfalls' or the CPG's.
 GAIT_SOURCES = ("footfall", "cpg")
 # How a sweep picks its sets (SweepSpec.sampling).
-SAMPLINGS = ("grid", "random", "lhs")
+SAMPLINGS = ("grid", "random", "lhs", "sobol", "morris")
 # Command-line spellings of constants kept in heavy modules (equal by a test, see above).
 SEARCH_METHODS = ("cma", "openai-es")  # = quadgait.workflows.search.METHODS
 SEARCH_AGGREGATES = ("worst", "mean")  # SearchSpec.aggregate

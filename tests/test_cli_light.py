@@ -51,7 +51,7 @@ def test_bad_option_exits_2_without_importing_jax():
     argvs = [
         ["run", "--bogus"],  # unknown option
         ["run", "--engine", "warp"],  # outside a choice
-        ["sweep", "--sampling", "sobol"],
+        ["sweep", "--sampling", "halton"],
         ["run", "--duration", "long"],  # not a number
         ["nosuchverb"],
         ["plot", "heatmap", "somewhere"],  # a required option missing

@@ -26,6 +26,7 @@ from quadgait.cli.common import (
     _float,
     _pair,
     cli,
+    vary_option,
 )
 from quadgait.config import DEFAULTS
 from quadgait.errors import QuadgaitError
@@ -389,3 +390,63 @@ def plot_profile(out_dir, x, by, output, gait_source) -> None:
     path = Path(output) if output else Path(out_dir) / sw.PLOTS / f"{name}.png"
     heatmap.profile(table, x, by=by, path=path, gait_source=gait_source)
     click.echo(f"plot: {path}")
+
+
+@cli.command()
+@vary_option
+@click.option("--method", type=click.Choice(("sobol", "morris")), default="sobol", show_default=True,
+              help="sobol: first-order and total Sobol' indices (Saltelli's design, N (D + 2) points); "
+                   "morris: Morris screening (N trajectories of D + 1 points), cheaper.")
+@click.option("--samples", type=int, default=64, show_default=True,
+              help="N: base samples (sobol: a power of 2) or trajectories (morris).")
+@click.option("--output", "outputs", multiple=True, metavar="COLUMN|family:NAME",
+              help="What to attribute: a column of the table (speed_mps, cot, froude, ...) or family:NAME, the "
+                   "share of a point's starts in that gait family. Repeatable [speed_mps].")
+@click.option("--missing", type=float, default=None,
+              help="The value a set without the output counts as (a set that fell has no speed) [refuse].")
+@click.option("--replicates", type=int, default=1, show_default=True, help="CPG starts per design point (averaged).")
+@click.option("--seed", type=int, default=0, show_default=True, help="Seed of the design, the starts and the bootstrap.")
+@click.option("--set", "assignments", multiple=True, metavar="NAME=VALUE", help="A fixed override. Repeatable.")
+@click.option("--params", "params_file", metavar="FILE.toml", help="Fixed overrides from a parameter file.")
+@click.option("--duration", type=float, help=f"Simulated seconds per set [{DEFAULTS.duration:g}].")
+@click.option("--window", type=float, help=f"Final seconds analysed [min({DEFAULTS.record_window:g}, duration/2)].")
+@click.option("--start", type=click.Choice(START_CHOICES), help=f"CPG start state [{DEFAULTS.start}].")
+@click.option("--load-signal", type=click.Choice(LOAD_SIGNAL_CHOICES), help=f"Load fed back to the flexor [{DEFAULTS.load_signal}].")
+@click.option("--swing-rule", type=click.Choice(SWING_RULE_CHOICES), help=SWING_RULE_HELP + f" [{DEFAULTS.swing_rule}]")
+@click.option("--engine", type=click.Choice(ENGINE_CHOICES), help=ENGINE_HELP + f" [{DEFAULTS.engine}]")
+@click.option("--model", "model_file", metavar="FILE.xml", help="MJCF model [bundled].")
+@click.option("--schedule", metavar="FILE.toml", help="Speed schedule for a speed axis [the bundled speed_schedule.toml].")
+@click.option("--chunk", type=int, help="Sets per batch [from the number of sets].")
+@click.option("--out", "out_dir", required=True, metavar="DIR", help="Output directory (the design's sweep).")
+@click.option("--overwrite", is_flag=True, help="Replace a different study in --out.")
+@click.option("--quiet", is_flag=True, help="No progress bar.")
+def sensitivity(vary_texts, method, samples, outputs, missing, replicates, seed, assignments, params_file, model_file,
+                out_dir, overwrite, quiet, **options) -> None:
+    """Global sensitivity of outputs to parameters: SALib's design run as a sweep (resumable), then Sobol' or Morris indices."""
+    from quadgait.workflows import sensitivity as sa
+    from quadgait.workflows import sweep as sw
+
+    if not vary_texts:
+        raise QuadgaitError("a sensitivity study needs at least one --vary name=lo:hi")
+    for text in vary_texts:
+        if sw.parse_axis(text).values is not None:
+            raise QuadgaitError(f"--vary {text!r}: give a range lo:hi (the design picks the values)")
+    outputs = outputs or ("speed_mps",)
+    spec = _sweep_spec(vary_texts, assignments, params_file, None, model_file,
+                       {**options, "sampling": method, "samples": samples, "replicates": replicates, "seed": seed})
+    table = _run_sweep_cli(spec, Path(out_dir), overwrite=overwrite, plot=False, quiet=quiet)
+    frames = [sa.analyze(table, spec, output, missing=missing) for output in outputs]
+    rows = []
+    for frame in frames:
+        click.echo(f"\n{frame.attrs['output']}: {frame.attrs['method']} over {frame.attrs['points']} design points "
+                   f"({frame.attrs['confidence']:.0%} bootstrap intervals)")
+        click.echo(frame.round(3).to_string())
+        rows.append(frame.reset_index().assign(output=frame.attrs["output"], method=frame.attrs["method"]))
+    import pandas as pd
+
+    csv = Path(out_dir) / "_sensitivity.csv"
+    sw.write_atomic(csv, lambda p: pd.concat(rows, ignore_index=True).to_csv(p, index=False))
+    picture = Path(out_dir) / sw.PLOTS / "sensitivity.png"
+    picture.parent.mkdir(exist_ok=True)
+    sa.bar_chart(frames, picture)
+    click.echo(f"\nindices: {csv}; plot: {picture}")

@@ -23,7 +23,7 @@ from quadgait.errors import ParameterError, QuadgaitError
 from quadgait.model.params import PARAMETER_INFO, resolve_name
 from quadgait.parsing import number, span
 
-__all__ = ["Axis", "SweepSpec", "SweepError", "SAMPLINGS", "MAX_CHUNK", "SPEED_AXIS_NAMES", "RAMP_AXIS_NAMES",
+__all__ = ["Axis", "SweepSpec", "SweepError", "SAMPLINGS", "DESIGN_POINTS", "salib_problem", "MAX_CHUNK", "SPEED_AXIS_NAMES", "RAMP_AXIS_NAMES",
            "parse_axis", "default_chunk", "n_sets", "validate_spec", "with_schedule_body", "design"]
 
 SAMPLINGS = _choices.SAMPLINGS
@@ -135,7 +135,7 @@ class SweepSpec:
     axes: tuple[Axis, ...]
     overrides: tuple[tuple[str, float], ...] = ()  # fixed model parameters (field, value)
     body_overrides: tuple[tuple[str, float], ...] = ()  # fixed body parameters
-    sampling: str = "grid"  # "grid", "random" or "lhs"
+    sampling: str = "grid"  # "grid", "random", "lhs", or SALib's "sobol" (Saltelli) and "morris" designs
     samples: int | None = None  # number of sets for random / lhs
     seed: int = 0  # sampling and CPG start seeds
     replicates: int = 1  # CPG start seeds per parameter combination
@@ -215,10 +215,22 @@ def default_chunk(n: int, largest: int | None = None) -> int:
     return min(largest, max(8, 8 * math.ceil(math.ceil(n / chunks) / 8)))
 
 
+# SALib's designs (quadgait.workflows.sensitivity): points per base sample, D = the number of axes.
+DESIGN_POINTS = {"sobol": lambda d: d + 2, "morris": lambda d: d + 1}  # Saltelli without second order; a trajectory
+MORRIS_LEVELS = 4
+
+
 def n_sets(spec: SweepSpec) -> int:
     if spec.sampling == "grid":
         return math.prod(len(a.values or ()) for a in spec.axes) * spec.replicates
-    return int(spec.samples or 0) * spec.replicates
+    per = DESIGN_POINTS[spec.sampling](len(spec.axes)) if spec.sampling in DESIGN_POINTS else 1
+    return int(spec.samples or 0) * per * spec.replicates
+
+
+def salib_problem(spec: SweepSpec) -> dict[str, Any]:
+    """The SALib problem of a sweep's axes (names = columns, bounds = ranges)."""
+    return {"num_vars": len(spec.axes), "names": [a.column for a in spec.axes],
+            "bounds": [[a.low, a.high] for a in spec.axes]}
 
 
 def validate_spec(spec: SweepSpec) -> SweepSpec:
@@ -247,13 +259,19 @@ def validate_spec(spec: SweepSpec) -> SweepSpec:
         raise SweepError(f"sampling must be one of {', '.join(SAMPLINGS)}, got {spec.sampling!r}")
     if spec.sampling == "grid":
         if spec.samples is not None:
-            raise SweepError("--samples needs --sampling random or lhs")
+            raise SweepError("--samples needs --sampling random, lhs, sobol or morris")
         for a in spec.axes:
             if a.values is None:
                 raise SweepError(f"axis {a.column}={a.low}:{a.high} needs a count (lo:hi:n) for a grid")
     else:
         if spec.samples is None or spec.samples < 1:
             raise SweepError(f"--sampling {spec.sampling} needs --samples N (N >= 1)")
+        if spec.sampling in DESIGN_POINTS:
+            listed = [a.column for a in spec.axes if a.listed]
+            if listed:
+                raise SweepError(f"--sampling {spec.sampling} needs ranges lo:hi; {listed[0]} is a list of values")
+            if spec.sampling == "sobol" and spec.samples & (spec.samples - 1):
+                raise SweepError(f"--sampling sobol needs --samples a power of 2 (Sobol' sequence), got {spec.samples}")
     if spec.replicates < 1:
         raise SweepError("--replicates must be at least 1")
     if not (0 <= spec.seed < 2**32):
@@ -302,6 +320,17 @@ def design(spec: SweepSpec):
     cols = [a.column for a in spec.axes]
     if spec.sampling == "grid":
         points = np.asarray(list(itertools.product(*(a.values for a in spec.axes))), np.float64)
+    elif spec.sampling in DESIGN_POINTS:  # SALib: Saltelli's scheme for Sobol' indices, or Morris trajectories
+        problem = salib_problem(spec)
+        if spec.sampling == "sobol":
+            from SALib.sample import sobol as sobol_sample
+
+            points = sobol_sample.sample(problem, int(spec.samples), calc_second_order=False, seed=spec.seed)
+        else:
+            from SALib.sample import morris as morris_sample
+
+            points = morris_sample.sample(problem, int(spec.samples), num_levels=MORRIS_LEVELS, seed=spec.seed)
+        points = np.asarray(points, np.float64)
     else:
         rng = np.random.default_rng(spec.seed)
         d, n = len(spec.axes), int(spec.samples)

@@ -1,0 +1,124 @@
+"""Global sensitivity of a sweep's outputs to its axes: Sobol' indices (Saltelli's design) or Morris screening.
+
+A sensitivity study is a sweep whose sets are SALib's design over the axes' ranges
+(``SweepSpec.sampling`` ``"sobol"``: Saltelli's scheme without second-order terms, N (D + 2)
+points; ``"morris"``: N trajectories of D + 1 points on a 4-level grid), run, stored and resumed
+as any sweep (:func:`quadgait.workflows.sweep.run_sweep`: one design, chunks, Parquet). Each
+design point may run from ``replicates`` CPG starts; its output is their mean.
+
+:func:`analyze` reads an output per design point and returns, per axis, the first-order and
+total Sobol' indices (S1, ST) with their bootstrap confidence intervals
+(``SALib.analyze.sobol``), or Morris' mu* (mean absolute elementary effect, with its
+bootstrap interval) and sigma (``SALib.analyze.morris``). An output is a column of the
+sweep's table (``speed_mps``, ``cot``, ...) or ``family:<name>``, the share of a point's starts
+whose footfall gait is in that family (:func:`quadgait.analysis.naming.family`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from quadgait.errors import QuadgaitError
+from quadgait.workflows.design import DESIGN_POINTS, SweepSpec, design, salib_problem
+
+__all__ = ["SensitivityError", "METHODS", "output_values", "analyze", "bar_chart"]
+
+METHODS = tuple(DESIGN_POINTS)  # "sobol", "morris"
+CONFIDENCE = 0.95
+RESAMPLES = 1000
+
+
+class SensitivityError(QuadgaitError):
+    """A sensitivity study's settings or output are unusable."""
+
+
+def output_values(table, output: str, replicates: int, missing: float | None = None) -> np.ndarray:
+    """The output of each design point [n points], the mean over its ``replicates`` consecutive rows.
+
+    A row without a value (a set that fell has no speed) is refused with one line, unless
+    ``missing`` gives the value it counts as.
+    """
+    from quadgait.analysis.naming import family
+
+    table = table.sort_values("set_id", kind="stable")
+    if output.startswith("family:"):
+        wanted = output.split(":", 1)[1]
+        values = np.asarray([family(g) == wanted for g in table["gait"]], np.float64)
+    elif output in table.columns:
+        values = np.asarray(table[output], np.float64)
+    else:
+        raise SensitivityError(f"unknown output {output!r}: a column of the sweep's table (speed_mps, cot, ...) "
+                               "or family:<walk|trot|canter|gallop_transverse|...>")
+    bad = ~np.isfinite(values)
+    if bad.any():
+        if missing is None:
+            raise SensitivityError(f"{int(bad.sum())} of {len(values)} sets have no {output} (they fell or stood); "
+                                   "give --missing VALUE to count them as that")
+        values = np.where(bad, float(missing), values)
+    if len(values) % replicates:
+        raise SensitivityError(f"{len(values)} rows are not whole design points of {replicates} replicates")
+    return values.reshape(-1, replicates).mean(axis=1)
+
+
+def analyze(table, spec: SweepSpec, output: str, *, missing: float | None = None, seed: int | None = None):
+    """Indices of ``output`` for each axis of the sensitivity sweep ``spec`` (its finished ``table``):
+    a DataFrame with one row per axis (pandas), its columns by method (module docstring)."""
+    import pandas as pd
+
+    if spec.sampling not in METHODS:
+        raise SensitivityError(f"a sensitivity study needs --sampling {' or '.join(METHODS)}, got {spec.sampling!r}")
+    problem = salib_problem(spec)
+    y = output_values(table, output, spec.replicates, missing)
+    expected = int(spec.samples) * DESIGN_POINTS[spec.sampling](len(spec.axes))
+    if len(y) != expected:
+        raise SensitivityError(f"the table holds {len(y)} design points, the design {expected}: is the sweep finished?")
+    if np.ptp(y) == 0:
+        raise SensitivityError(f"{output} is the same at every design point: nothing to attribute")
+    seed = 1 + (spec.seed if seed is None else seed)  # SALib seeds its bootstrap only for a seed other than 0
+    if spec.sampling == "sobol":
+        from SALib.analyze import sobol
+
+        r = sobol.analyze(problem, y, calc_second_order=False, num_resamples=RESAMPLES, conf_level=CONFIDENCE,
+                          seed=seed)
+        frame = pd.DataFrame({"S1": r["S1"], "S1_conf": r["S1_conf"], "ST": r["ST"], "ST_conf": r["ST_conf"]},
+                             index=problem["names"])
+    else:
+        from SALib.analyze import morris
+
+        x = np.asarray(design(spec)[problem["names"]], np.float64)[:: spec.replicates]  # the design's points
+        r = morris.analyze(problem, x, y, num_resamples=RESAMPLES, conf_level=CONFIDENCE, num_levels=4, seed=seed)
+        frame = pd.DataFrame({"mu": r["mu"], "mu_star": r["mu_star"], "mu_star_conf": r["mu_star_conf"],
+                              "sigma": r["sigma"]}, index=problem["names"])
+    frame.index.name = "parameter"
+    frame.attrs.update({"output": output, "method": spec.sampling, "points": len(y), "confidence": CONFIDENCE})
+    return frame
+
+
+def bar_chart(frames: Sequence[Any], path) -> None:
+    """One panel per output: each parameter's indices as bars with their confidence intervals."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(frames), figsize=(4.5 * len(frames), 3.6), squeeze=False)
+    for ax, frame in zip(axes[0], frames):
+        names = list(frame.index)
+        pos = np.arange(len(names))
+        if frame.attrs.get("method") == "sobol":
+            ax.bar(pos - 0.2, frame["S1"], 0.4, yerr=frame["S1_conf"], capsize=3, label="first order S1")
+            ax.bar(pos + 0.2, frame["ST"], 0.4, yerr=frame["ST_conf"], capsize=3, label="total ST")
+            ax.set_ylabel(f"Sobol' index ({frame.attrs['confidence']:.0%} interval)")
+        else:
+            ax.bar(pos, frame["mu_star"], 0.6, yerr=frame["mu_star_conf"], capsize=3, label="mu*")
+            ax.set_ylabel(f"Morris mu* ({frame.attrs['confidence']:.0%} interval)")
+        ax.set_xticks(pos, names, rotation=30, ha="right")
+        ax.set_title(f"{frame.attrs.get('output')} ({frame.attrs.get('points')} points)")
+        ax.axhline(0, color="0.5", lw=0.8)
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)

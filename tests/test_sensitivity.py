@@ -1,0 +1,75 @@
+"""`quadgait sensitivity`: SALib's designs run as a sweep, and Sobol' indices that match a known function's."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from quadgait.cli import main
+from quadgait.workflows import sensitivity as sa
+from quadgait.workflows import sweep as sw
+
+# Ishigami (a = 7, b = 0.1) on [-pi, pi]^3: its indices are known in closed form (Saltelli et al. 2008,
+# Global Sensitivity Analysis: The Primer, section 4.4; SALib's own test values).
+ISHIGAMI_S1 = {"contralateral_weight": 0.3139, "ipsilateral_weight": 0.4424, "mutual_inhibition": 0.0}
+ISHIGAMI_ST = {"contralateral_weight": 0.5576, "ipsilateral_weight": 0.4424, "mutual_inhibition": 0.2437}
+PI = "3.141592653589793"
+
+
+def _ishigami_chunk(spec, sets, body=None):
+    """In place of the simulation: the Ishigami function of the three varied weights."""
+    x1, x2, x3 = (sets[c].to_numpy() for c in ("contralateral_weight", "ipsilateral_weight", "mutual_inhibition"))
+    y = np.sin(x1) + 7.0 * np.sin(x2) ** 2 + 0.1 * x3**4 * np.sin(x1)
+    table = pd.DataFrame({"set_id": sets.index.to_numpy(), "gait": "trot", "speed_mps": y, "fell": False})
+    table.attrs.update(env_steps=len(sets), wall_s=0.0)
+    return table
+
+
+def test_the_sensitivity_verb_reproduces_the_ishigami_indices(tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr(sw, "run_chunk", _ishigami_chunk)
+    out = tmp_path / "ishigami"
+    args = ["sensitivity", "--vary", f"alpha=-{PI}:{PI}", "--vary", f"beta=-{PI}:{PI}", "--vary", f"gamma=-{PI}:{PI}",
+            "--method", "sobol", "--samples", "2048", "--out", str(out), "--quiet"]
+    with pytest.raises(SystemExit) as stop:
+        main(args)
+    assert stop.value.code in (0, None)
+    indices = pd.read_csv(out / "_sensitivity.csv").set_index("parameter")
+    assert len(pd.read_parquet(out)) == 2048 * 5  # Saltelli without second order: N (D + 2)
+    for name in ISHIGAMI_S1:
+        row = indices.loc[name]
+        assert abs(row["S1"] - ISHIGAMI_S1[name]) <= row["S1_conf"], (name, row["S1"], row["S1_conf"])
+        assert abs(row["ST"] - ISHIGAMI_ST[name]) <= row["ST_conf"], (name, row["ST"], row["ST_conf"])
+        assert row["S1_conf"] < 0.1 and row["ST_conf"] < 0.1
+    assert (out / "_plots" / "sensitivity.png").exists()
+    capsys.readouterr()
+    with pytest.raises(SystemExit):  # the same command again: the design is resumed, nothing runs, same indices
+        main(args)
+    assert "nothing to run" in capsys.readouterr().out
+    pd.testing.assert_frame_equal(pd.read_csv(out / "_sensitivity.csv").set_index("parameter"), indices)
+
+
+def test_morris_screening_ranks_the_ishigami_inputs():
+    spec = sw.validate_spec(sw.SweepSpec(axes=tuple(sw.parse_axis(f"{n}=-{PI}:{PI}") for n in ("alpha", "beta", "gamma")),
+                                         sampling="morris", samples=64))
+    sets = sw.design(spec)
+    assert len(sets) == 64 * 4
+    table = _ishigami_chunk(spec, sets)
+    frame = sa.analyze(table, spec, "speed_mps")
+    assert list(frame.sort_values("mu_star", ascending=False).index[:1]) == ["ipsilateral_weight"]
+    x3 = frame.loc["mutual_inhibition"]  # x3 acts only with sin(x1): its effects change sign, so |mu| << mu*
+    assert abs(x3["mu"]) < 0.2 * x3["mu_star"] and frame.loc["contralateral_weight", "mu"] > 0.5 * frame["mu_star"].max()
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--vary", "k2=0:0.2", "--samples", "10"], "a power of 2"),
+    (["--vary", "k2=0:0.2:5"], "give a range lo:hi"),
+    ([], "at least one --vary"),
+    (["--vary", "k2=0:0.2", "--output", "nope", "--samples", "2", "--duration", "1", "--engine", "mujoco"],
+     "unknown output 'nope'"),
+])
+def test_bad_sensitivity_input(argv, message, tmp_path, capsys):
+    with pytest.raises(SystemExit) as stop:
+        main(["sensitivity", *argv, "--out", str(tmp_path / "s"), "--quiet"])
+    err = capsys.readouterr().err
+    assert stop.value.code == 2 and message in err and err.count("\n") == 1, err
