@@ -13,7 +13,9 @@ its two runs and says whether:
 - k2 = 0 trots at every command (a fall allowed at the top one), with no footfall walk, canter or
   gallop anywhere.
 
-Each is judged twice: on every run (strict), and on each command's modal family (modal).
+Each is judged twice: on every run (strict), and on each command's modal family (modal);
+``done_when`` is all of them but ``order`` (the families in order of speed at every command, which
+the issue does not ask for and this script reports beside).
 Writes the tables under ``--out`` (resumable sweeps) and ``<out>/donewhen.json``.
 
 Usage: python experiments/headline_donewhen.py --schedule quadgait/assets/speed_schedule_headline.toml --out runs/donewhen
@@ -29,6 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from quadgait.analysis.naming import family
+from quadgait.config import default_window
 from quadgait.inputs.schedule import load_schedule
 from quadgait.workflows import sweep as sw
 
@@ -63,7 +66,8 @@ def judge(k_arm, control) -> dict[str, dict[str, bool]]:
             "control_trot": all(x == "trot" or (x == "fell" and i == len(c) - 1) for i, f in enumerate(c) for x in f),
             "control_clean": not any(x in ("walk", *FAST) for f in c for x in f),
         }
-        verdict[mode]["all"] = all(verdict[mode].values())
+        # The issue's words: the slow end, the middle, the fast end and the control ("order" is reported beside).
+        verdict[mode]["done_when"] = all(v for k, v in verdict[mode].items() if k != "order")
     return verdict
 
 
@@ -72,17 +76,20 @@ def main() -> None:
     ap.add_argument("--schedule", required=True)
     ap.add_argument("--out", required=True)
     ap.add_argument("--engines", nargs="+", default=["mujoco", "mjx"])
+    ap.add_argument("--window", type=float, default=None,
+                    help="Seconds analysed [the sweep's default for 12 s: the last 4 s, as the issue's command has it].")
     args = ap.parse_args()
     schedule = load_schedule(args.schedule)
     k2 = float(schedule.params["load_feedback_gain"])
     lo, hi = schedule.range
-    result = {"schedule": args.schedule, "k2": k2, "range": [lo, hi]}
+    window = default_window(12.0) if args.window is None else args.window
+    result = {"schedule": args.schedule, "k2": k2, "range": [lo, hi], "window": window}
     for engine in args.engines:
         tables = {}
         for arm, value in (("K", k2), ("0", 0.0)):
             spec = sw.SweepSpec(axes=(sw.parse_axis(f"speed={lo}:{hi}:8"),), overrides=(("load_feedback_gain", value),),
-                                replicates=2, duration=12.0, window=8.0, engine=engine, schedule=args.schedule)
-            out = Path(args.out) / f"{engine}-k2-{arm}"
+                                replicates=2, duration=12.0, window=window, engine=engine, schedule=args.schedule)
+            out = Path(args.out) / f"{engine}-k2-{arm}-w{window:g}"
             sw.run_sweep(spec, out)
             tables[arm] = sw.read_sweep(out)
         table = tables["K"]
