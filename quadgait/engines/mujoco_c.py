@@ -178,8 +178,9 @@ def _cores() -> int:
 
 def run(body: Body, config: Any, params: Params, seeds: np.ndarray, body_values: dict[str, np.ndarray],
         home: np.ndarray, threads: int | None = None,
-        profile: Profile | None = None) -> tuple[Any, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Roll out B sets; returns ``(Recording [B, S, ...], fell_step, diverged_step, work, mass)`` like the MJX engine.
+        profile: Profile | None = None) -> EngineResult:
+    """Roll out B sets; returns an :class:`~quadgait.engines.common.EngineResult` (Recording [B, S, ...],
+    fell_step, diverged_step, work, mass) like the MJX engine.
 
     ``params`` fields are [B]; ``seeds`` [B]; ``body_values`` name -> [B] (empty: the body
     itself); ``home`` [B, nq] start postures. Steps are int (-1: did not happen).
