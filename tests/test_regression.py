@@ -9,8 +9,10 @@ the parameters), from a worktree of commit 3d8a37c::
 Each case is a small run of a public entry point: the conftest batch in both engines, with and
 without a parameter profile; a sweep, a search generation, an atlas generation and a ramp on
 MuJoCo C. On the machine that wrote them (its CPU named in ``machine.json``) every array must be
-bit-identical; on another CPU, where XLA and NumPy may pick other vector code, equal to float
-rounding (rtol 1e-5 on runs of at most 3 s) with the same gait names.
+bit-identical. On another CPU the MuJoCo C cases must still be bit-identical (the same compiled
+library, and a NumPy controller of elementwise operations), while MJX's, whose XLA code is compiled
+for the CPU at hand, must agree as batch splits do (``tests/test_devices.py``): the same fall and
+divergence flags and masses, trunk positions and speeds within 2 mm and 2 mm/s.
 """
 
 from __future__ import annotations
@@ -138,19 +140,22 @@ def _same_arrays(name: str, got: dict[str, np.ndarray], want: dict[str, np.ndarr
     for key in want:
         a, b = np.asarray(got[key]), np.asarray(want[key])
         assert a.dtype == b.dtype and a.shape == b.shape, f"{name}.{key}: {a.dtype}{a.shape} != {b.dtype}{b.shape}"
-        if exact or a.dtype == bool or not np.issubdtype(a.dtype, np.floating):
-            np.testing.assert_array_equal(a, b, err_msg=f"{name}.{key}")
-        else:
-            np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-6, err_msg=f"{name}.{key}")
+    if exact:
+        for key in want:
+            np.testing.assert_array_equal(np.asarray(got[key]), np.asarray(want[key]), err_msg=f"{name}.{key}")
+        return
+    for key in ("fell", "diverged"):  # MJX on another CPU: as a batch split changes it, by rounding only
+        np.testing.assert_array_equal(got[key], want[key], err_msg=f"{name}.{key}")
+    np.testing.assert_allclose(got["mass"], want["mass"], rtol=1e-6, err_msg=f"{name}.mass")
+    np.testing.assert_allclose(got["recording.trunk_pos"][:, -1], want["recording.trunk_pos"][:, -1], atol=2e-3,
+                               err_msg=f"{name}.trunk_pos")
+    np.testing.assert_allclose(got["speed"], want["speed"], atol=2e-3, err_msg=f"{name}.speed")
 
 
-def _same_table(name: str, got: pd.DataFrame, want: pd.DataFrame, exact: bool) -> None:
+def _same_table(name: str, got: pd.DataFrame, want: pd.DataFrame) -> None:
     assert list(got.columns) == list(want.columns), f"{name}: columns differ"
     assert len(got) == len(want), f"{name}: {len(got)} rows != {len(want)}"
-    if exact:
-        pd.testing.assert_frame_equal(got, want, check_exact=True, obj=name)
-    else:
-        pd.testing.assert_frame_equal(got, want, rtol=1e-5, atol=1e-6, obj=name)
+    pd.testing.assert_frame_equal(got, want, check_exact=True, obj=name)  # MuJoCo C: bit-identical on any CPU
 
 
 @pytest.fixture(scope="module")
@@ -161,13 +166,13 @@ def exact() -> bool:
 @pytest.mark.parametrize("name", list(ARRAYS))
 def test_rollouts_match_the_references(name, exact):
     want = dict(np.load(REFERENCE / f"{name}.npz"))
-    _same_arrays(name, _simulate(*ARRAYS[name]), want, exact)
+    _same_arrays(name, _simulate(*ARRAYS[name]), want, exact or ARRAYS[name][0] == "mujoco")
 
 
 @pytest.mark.parametrize("name", list(TABLES))
-def test_workflow_tables_match_the_references(name, exact, tmp_path):
+def test_workflow_tables_match_the_references(name, tmp_path):
     want = pd.read_parquet(REFERENCE / f"{name}.parquet")
-    _same_table(name, TABLES[name](tmp_path), want, exact)
+    _same_table(name, TABLES[name](tmp_path), want)
 
 
 def _write(target: Path) -> None:
