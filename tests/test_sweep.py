@@ -319,3 +319,26 @@ def test_two_processes_on_one_directory_never_run_a_chunk_twice(tmp_path):
     runs = log.read_text().split("\n")[:-1]
     assert sorted(runs) == sorted(set(runs)) and len(runs) == 6  # 6 chunks of 2 sets, each run once
     assert list(sw.read_sweep(out)["set_id"]) == list(range(12))
+
+
+def test_a_failed_run_frees_only_its_own_claims(tmp_path):
+    """A chunk that fails frees the claim this process made, never one of another process's chunks
+    that this run had not reached yet."""
+    import socket
+
+    sw.prepare_output(tmp_path, sw.validate_spec(_spec()), default_body(), False)
+    live = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    try:
+        theirs = tmp_path / ".chunk-00002.lock"
+        theirs.write_text(json.dumps({"host": socket.gethostname(), "pid": live.pid, "time": time.time()}))
+
+        def failing(spec, sets, body):
+            raise RuntimeError("the first chunk fails")
+
+        with pytest.raises(RuntimeError, match="the first chunk fails"):
+            sw.run_sweep(_spec(), tmp_path, run=failing)
+        assert theirs.exists() and json.loads(theirs.read_text())["pid"] == live.pid
+        assert not (tmp_path / ".chunk-00000.lock").exists()
+    finally:
+        live.kill()
+        live.wait()

@@ -259,13 +259,7 @@ def claim_chunk(out: Path, index: int) -> bool:
             if held.get("host") == me["host"] and held.get("pid") == me["pid"]:
                 return True
             if held.get("host") == me["host"] and isinstance(held.get("pid"), int):
-                try:
-                    os.kill(held["pid"], 0)
-                    alive = True
-                except ProcessLookupError:
-                    alive = False
-                except PermissionError:
-                    alive = True
+                alive = _pid_alive(held["pid"])
             else:
                 alive = time.time() - float(held.get("time", 0.0)) < LOCK_STALE_S
             if alive:
@@ -334,17 +328,14 @@ def prepare_output(out: Path, spec: SweepSpec, body: Body, overwrite: bool) -> s
         clear_output(out)
     ensure_writable_dir(out)
     for stale in [*out.glob(".chunk-*.tmp"), *out.glob("._chunk-*.tmp")]:  # left by a kill during a write
-        if not _pid_alive(stale.name.rsplit(".", 2)[-2]):  # not another live process's write in flight
+        pid = stale.name.rsplit(".", 2)[-2]  # write_atomic's temporary names end in .<pid>.tmp
+        if not (pid.isdigit() and _pid_alive(int(pid))):  # not another live process's write in flight
             stale.unlink(missing_ok=True)
     return finished_chunks(out)
 
 
-def _pid_alive(text: str) -> bool:
-    """Whether the process ``text`` (a pid on this host) runs, other than this one."""
-    try:
-        pid = int(text)
-    except ValueError:
-        return False
+def _pid_alive(pid: int) -> bool:
+    """Whether process ``pid`` on this host runs, other than this one."""
     if pid == os.getpid():
         return False
     try:
@@ -479,12 +470,14 @@ def run_sweep(
             map_chunks = map_chunks_locally
     sizes = {k: len(block) for k, block in todo}
     elsewhere: list[int] = []  # chunks another process holds (its lock file): not run here
+    mine: set[int] = set()  # chunks this process claimed and has not finished
 
     def claimed():  # claims each chunk as the map reaches it, so that two processes share the chunks
         for k, block in todo:
             if chunk_path(out, k).exists() and check_chunk(out, k) is None:  # finished by another process meanwhile
                 elsewhere.append(k)
             elif claim_chunk(out, k):
+                mine.add(k)
                 yield k, block
             else:
                 elsewhere.append(k)
@@ -499,6 +492,7 @@ def run_sweep(
                 raise SweepError(f"chunk {k} was not asked for")
             write_chunk(out, k, table)
             release_chunk(out, k)
+            mine.discard(k)
             env_steps += int(table.attrs.get("env_steps", 0))
             walls.append(float(table.attrs.get("wall_s", math.nan)))
             sets_run += sizes.pop(k)
@@ -506,9 +500,8 @@ def run_sweep(
                 progress(len(table))
     finally:
         getattr(chunks, "close", lambda: None)()  # lets a cluster map stop submitting at once
-        for k in sizes:  # claimed here but not finished (an error or an interrupt): free them for a rerun
-            if k not in elsewhere:
-                release_chunk(out, k)
+        for k in mine:  # claimed here but not finished (an error or an interrupt): free them for a rerun
+            release_chunk(out, k)
     for k in elsewhere:
         sizes.pop(k, None)
     if sizes:
