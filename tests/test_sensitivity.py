@@ -67,9 +67,12 @@ def test_morris_screening_ranks_the_ishigami_inputs():
     ([], "at least one --vary"),
     (["--vary", "k2=0:0.2", "--output", "nope", "--samples", "2", "--duration", "1", "--engine", "mujoco"],
      "unknown output 'nope'"),
+    (["--vary", "k2=0:0.2", "--output", "family:flying", "--samples", "2"], "unknown gait family"),
 ])
 def test_bad_sensitivity_input(argv, message, tmp_path, capsys):
     with pytest.raises(SystemExit) as stop:
         main(["sensitivity", *argv, "--out", str(tmp_path / "s"), "--quiet"])
     err = capsys.readouterr().err
     assert stop.value.code == 2 and message in err and err.count("\n") == 1, err
+    if "family" in message:  # refused before the design ran: nothing written
+        assert not (tmp_path / "s").exists()

@@ -432,6 +432,8 @@ def sensitivity(vary_texts, method, samples, outputs, missing, replicates, seed,
         if sw.parse_axis(text).values is not None:
             raise QuadgaitError(f"--vary {text!r}: give a range lo:hi (the design picks the values)")
     outputs = outputs or ("speed_mps",)
+    for output in outputs:  # a bad family is refused before the design runs
+        sa.check_output(output)
     spec = _sweep_spec(vary_texts, assignments, params_file, None, model_file,
                        {**options, "sampling": method, "samples": samples, "replicates": replicates, "seed": seed})
     table = _run_sweep_cli(spec, Path(out_dir), overwrite=overwrite, plot=False, quiet=quiet)

@@ -24,7 +24,7 @@ import numpy as np
 from quadgait.errors import QuadgaitError
 from quadgait.workflows.design import DESIGN_POINTS, SweepSpec, design, salib_problem
 
-__all__ = ["SensitivityError", "METHODS", "output_values", "analyze", "bar_chart"]
+__all__ = ["SensitivityError", "METHODS", "check_output", "output_values", "analyze", "bar_chart"]
 
 METHODS = tuple(DESIGN_POINTS)  # "sobol", "morris"
 CONFIDENCE = 0.95
@@ -35,6 +35,17 @@ class SensitivityError(QuadgaitError):
     """A sensitivity study's settings or output are unusable."""
 
 
+def check_output(output: str) -> None:
+    """Refuse a ``family:NAME`` output whose NAME is no gait family, before anything runs (a column
+    name is checked against the table, once it exists)."""
+    from quadgait.analysis.naming import GAIT_NAMES, family
+
+    if output.startswith("family:"):
+        known = sorted({family(g) for g in GAIT_NAMES})
+        if output.split(":", 1)[1] not in known:
+            raise SensitivityError(f"unknown gait family in --output {output!r}; known: {', '.join(known)}")
+
+
 def output_values(table, output: str, replicates: int, missing: float | None = None) -> np.ndarray:
     """The output of each design point [n points], the mean over its ``replicates`` consecutive rows.
 
@@ -43,6 +54,7 @@ def output_values(table, output: str, replicates: int, missing: float | None = N
     """
     from quadgait.analysis.naming import family
 
+    check_output(output)
     table = table.sort_values("set_id", kind="stable")
     if output.startswith("family:"):
         wanted = output.split(":", 1)[1]
