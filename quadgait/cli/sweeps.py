@@ -241,7 +241,7 @@ def _sweep_spec(axis_texts, assignments, params_file, sweep_file, model_file, op
     if model_file:
         settings["model"] = model_file
     if "window" not in settings:
-        duration = settings.get("duration", 8.0)
+        duration = settings.get("duration", DEFAULTS.duration)
         settings["window"] = _default_window(duration)
     return sw.validate_spec(
         sw.SweepSpec(
