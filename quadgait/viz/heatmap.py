@@ -44,7 +44,7 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
-from matplotlib.colors import BoundaryNorm, ListedColormap, to_rgba
+from matplotlib.colors import BoundaryNorm, ListedColormap
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.markers import MarkerStyle
@@ -54,6 +54,7 @@ from matplotlib.ticker import NullLocator
 from matplotlib.transforms import Affine2D, offset_copy
 
 from quadgait.analysis.gait import GAIT_NAMES, GAIT_SOURCES
+from quadgait.colors import text_color
 from quadgait.errors import QuadgaitError
 from quadgait.viz.cells import (
     SPEED_COMMAND,
@@ -119,19 +120,6 @@ def _decorate(ax, axis: Axis, which: str, *, label: bool = True, ticklabels: boo
         ax.tick_params(axis=which, **{"labelbottom" if which == "x" else "labelleft": False})
     if label:
         (ax.set_xlabel if which == "x" else ax.set_ylabel)(axis.label)
-
-
-def _luminance(color: Any) -> float:
-    """WCAG 2 relative luminance of an sRGB colour."""
-    c = np.asarray(to_rgba(color)[:3])
-    c = np.where(c <= 0.03928, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
-    return float(0.2126 * c[0] + 0.7152 * c[1] + 0.0722 * c[2])
-
-
-def _text_color(color: Any) -> str:
-    """Black or white, whichever contrasts more with ``color`` (at least 4.58:1 either way)."""
-    lum = _luminance(color)
-    return "black" if (lum + 0.05) / 0.05 >= 1.05 / (lum + 0.05) else "white"
 
 
 def _save(fig: Figure, path: Any) -> None:
@@ -316,7 +304,7 @@ def _numbers(ax, xs, ys, table: pd.DataFrame, flagged: np.ndarray, fontsize: flo
             text = f"{text}\n{int(row['fell'])}/{int(row['n'])} fell" if text else "fell"
         if text:
             ax.text(x, y, text, ha="center", va="bottom" if up else "center", fontsize=fontsize,
-                    color=_text_color(GAIT_COLORS[row["gait"]]), linespacing=1.1,
+                    color=text_color(GAIT_COLORS[row["gait"]]), linespacing=1.1,
                     **({"transform": raised} if up else {}))
 
 

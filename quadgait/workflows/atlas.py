@@ -42,6 +42,7 @@ import numpy as np
 from quadgait.analysis.gait import GAIT_SOURCES, LEGS, source_columns
 from quadgait.analysis.naming import without_lead
 from quadgait.body import Body
+from quadgait.colors import text_color
 from quadgait.errors import QuadgaitError
 from quadgait.workflows.loop import (
     RunSettings,
@@ -325,7 +326,7 @@ def run_atlas(spec: AtlasSpec, out: str | Path, *, overwrite: bool = False,
 def coverage_plot(elites, spec: AtlasSpec, path: str | Path | None = None):
     """Gait x speed: for each gait found, the archive cells it fills per speed cell (numbers)
     and the best regularity there (colour: quality, higher is better). Each number is black or
-    white, whichever contrasts more with its cell (:func:`_text_color`)."""
+    white, whichever contrasts more with its cell (:func:`quadgait.colors.text_color`)."""
     from matplotlib.figure import Figure
 
     from quadgait.analysis.gait import GAIT_NAMES
@@ -350,7 +351,7 @@ def coverage_plot(elites, spec: AtlasSpec, path: str | Path | None = None):
         for k in range(spec.speed_cells):
             if counts[i, k]:
                 ax.text((edges[k] + edges[k + 1]) / 2, i + 0.5, str(counts[i, k]), ha="center", va="center",
-                        fontsize=7, color=_text_color(faces[i, k]))
+                        fontsize=7, color=text_color(faces[i, k]))
     ax.set_yticks(np.arange(len(gaits)) + 0.5, gaits)
     ax.set_xlabel("measured speed (m/s)")
     ax.set_xlim(edges[0], edges[-1])
@@ -361,12 +362,3 @@ def coverage_plot(elites, spec: AtlasSpec, path: str | Path | None = None):
     if path is not None:
         fig.savefig(path)
     return fig
-
-
-def _text_color(rgba) -> str:
-    """Black or white, whichever contrasts more with ``rgba`` by WCAG 2 relative luminance (either way
-    at least 4.58:1): dark numbers on the light (yellow) end of viridis, light ones on the dark end."""
-    c = np.asarray(rgba[:3], float)
-    c = np.where(c <= 0.03928, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
-    lum = float(0.2126 * c[0] + 0.7152 * c[1] + 0.0722 * c[2])
-    return "black" if (lum + 0.05) / 0.05 >= 1.05 / (lum + 0.05) else "white"
