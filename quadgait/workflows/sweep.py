@@ -188,18 +188,22 @@ def record_path(out: Path, index: int) -> Path:
     return out / f"_chunk-{index:05d}.json"
 
 
-def _digest(path: Path) -> tuple[int, str]:
+def _digest(data: bytes) -> tuple[int, str]:
     import hashlib
 
-    data = path.read_bytes()
     return len(data), hashlib.sha256(data).hexdigest()
 
 
 def write_chunk(out: Path, index: int, table) -> Path:
-    """Write a chunk's table, then its record (rows, bytes, sha256), each atomically."""
+    """Write a chunk's table, then its record (rows, bytes, sha256 of the bytes written), each atomically."""
+    import io
+
+    buffer = io.BytesIO()
+    table.to_parquet(buffer, index=False)
+    data = buffer.getvalue()
     path = chunk_path(out, index)
-    write_atomic(path, lambda p: table.to_parquet(p, index=False))
-    size, sha = _digest(path)
+    write_atomic(path, lambda p: p.write_bytes(data))
+    size, sha = _digest(data)
     record = {"rows": len(table), "bytes": size, "sha256": sha}
     write_atomic(record_path(out, index), lambda p: p.write_text(json.dumps(record)))
     return path
@@ -223,7 +227,7 @@ def check_chunk(out: Path, index: int) -> str | None:
         except Exception:  # noqa: BLE001 - any unreadable file is a damaged chunk
             return "it has no record and Parquet cannot read it"
         return None
-    size, sha = _digest(path)
+    size, sha = _digest(path.read_bytes())
     if size != record.get("bytes"):
         return f"{size} bytes where its record says {record.get('bytes')}"
     if sha != record.get("sha256"):
