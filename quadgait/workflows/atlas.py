@@ -46,7 +46,6 @@ from quadgait.colors import text_color
 from quadgait.errors import QuadgaitError
 from quadgait.workflows.loop import (
     RunSettings,
-    Vary,
     candidates_table,
     run_generations,
     start_run,
@@ -76,7 +75,6 @@ class AtlasSpec(RunSettings):
     """Everything that determines an atlas (hashed into ``_atlas.json``, less ``generations``): what it
     varies and how it maps, and the settings of its runs (:class:`~quadgait.workflows.loop.RunSettings`)."""
 
-    vary: tuple[Vary, ...]
     objective: str = "regular"
     target: str | float | None = None
     generations: int = 10

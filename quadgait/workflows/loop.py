@@ -69,6 +69,7 @@ class RunSettings:
     :class:`~quadgait.workflows.atlas.AtlasSpec`) sets on every run it simulates, beside what it
     varies; the simulation defaults are :data:`quadgait.config.DEFAULTS`'."""
 
+    vary: tuple[Vary, ...]  # the varied parameters and their bounds
     overrides: tuple[tuple[str, float], ...] = ()  # fixed model values (field, value)
     body_overrides: tuple[tuple[str, float], ...] = ()  # fixed body values (name, value)
     duration: float = DEFAULTS.duration
@@ -84,10 +85,9 @@ class RunSettings:
 
     def check_vary(self, error: type[QuadgaitError], what: str) -> None:
         """One line naming what is wrong with ``vary`` (``what``: "a search", "an atlas")."""
-        vary = getattr(self, "vary")
-        if not vary:
+        if not self.vary:
             raise error(f"{what} needs at least one --vary name=lo:hi")
-        cols = [v.column for v in vary]
+        cols = [v.column for v in self.vary]
         if len(set(cols)) != len(cols):
             raise error("a --vary parameter is given twice")
 
@@ -96,9 +96,9 @@ class RunSettings:
         ``population`` candidates in the unit cube of ``vary``, each from ``seeds`` starts."""
         from quadgait.workflows.sweep import Axis, SweepSpec
 
-        spec: Any = self
+        spec: Any = self  # population, seed and seeds are the search's or the atlas's own
         return SweepSpec(
-            axes=tuple(Axis(v.column, v.kind, None, v.low, v.high) for v in spec.vary),
+            axes=tuple(Axis(v.column, v.kind, None, v.low, v.high) for v in self.vary),
             overrides=self.overrides, body_overrides=self.body_overrides, sampling="random",
             samples=spec.population, seed=spec.seed, replicates=spec.seeds, duration=self.duration,
             window=self.window, start=self.start, load_signal=self.load_signal, engine=self.engine,

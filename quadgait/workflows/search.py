@@ -79,7 +79,6 @@ class SearchSpec(RunSettings):
     """Everything that determines a search (hashed into ``_search.json``): what it varies and how it
     searches, and the settings of its runs (:class:`~quadgait.workflows.loop.RunSettings`)."""
 
-    vary: tuple[Vary, ...]
     objective: str = "speed"
     target: str | float | None = None
     aggregate: str = "worst"  # over a candidate's starts: "worst" or "mean"
