@@ -36,8 +36,8 @@ from quadgait.inputs.schedule import load_schedule
 from quadgait.workflows import sweep as sw
 
 DOCS = Path(__file__).resolve().parents[1] / "docs" / "energetics"
-BODIES = {"bundled": ("speed_schedule.toml", 0.08), "gallop": ("speed_schedule_gallop.toml", 0.08),
-          "headline": ("speed_schedule_headline.toml", None)}  # None: the schedule's own [params] k2
+BODIES = {"bundled": ("speed_schedule.toml", None), "walktrot": ("speed_schedule_walktrot.toml", 0.08),
+          "gallop": ("speed_schedule_gallop.toml", 0.08)}  # None: the schedule's own [params] k2
 ORDER = ("walk", "trot", "fast")  # canter and transverse gallop together, as the headline has them
 COLORS = {"walk": "tab:blue", "trot": "tab:green", "fast": "tab:purple"}
 

@@ -119,14 +119,17 @@ def _unit_body(values: dict[str, float]) -> list[float]:
 
 
 def starts_points() -> list[tuple[str, np.ndarray]]:
-    """The islands' starting points: known bodies with their schedules, k2 = 0.08."""
+    """The islands' starting points: known bodies with their schedules, k2 = 0.08.
+
+    The island "bundled" is the walk-trot body, the bundled body when the campaign ran; the wide
+    campaign's body named only some parameters, the others being the walk-trot body's."""
     k2 = (0.08 - K2_RANGE[0]) / (K2_RANGE[1] - K2_RANGE[0])
     gallop = load_schedule(asset("speed_schedule_gallop.toml"))
-    bundled = load_schedule(asset("speed_schedule.toml"))
+    walktrot = load_schedule(asset("speed_schedule_walktrot.toml"))
     wide = json.loads(Path(__file__).resolve().parents[1].joinpath("docs/gallery/campaign_wide.json").read_text())
-    wide_body = {k: v for k, v in wide["best"]["values"].items() if k in BODY}
+    wide_body = {**walktrot.body, **{k: v for k, v in wide["best"]["values"].items() if k in BODY}}
     return [("gallop", np.asarray([*_unit_body(dict(gallop.body)), k2, *unit_of_schedule(gallop)])),
-            ("bundled", np.asarray([*_unit_body({}), k2, *unit_of_schedule(bundled)])),
+            ("bundled", np.asarray([*_unit_body(dict(walktrot.body)), k2, *unit_of_schedule(walktrot)])),
             ("wide", np.asarray([*_unit_body(wide_body), k2, *unit_of_schedule(gallop)]))]
 
 

@@ -18,7 +18,7 @@ Each is judged twice: on every run (strict), and on each command's modal family 
 the issue does not ask for and this script reports beside).
 Writes the tables under ``--out`` (resumable sweeps) and ``<out>/donewhen.json``.
 
-Usage: python experiments/headline_donewhen.py --schedule quadgait/assets/speed_schedule_headline.toml --out runs/donewhen
+Usage: python experiments/headline_donewhen.py --schedule quadgait/assets/speed_schedule.toml --out runs/donewhen
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """Write the one-body campaign's best confirmed candidate as a named variant: a schedule file with its
 [body] and its one k2 in [params] (issue 21), and print its figures.
 
-Usage: python experiments/headline_variant.py --campaign runs/headline --out quadgait/assets/speed_schedule_headline.toml
+Usage: python experiments/headline_variant.py --campaign runs/headline --out runs/headline/variant.toml
 (``--stage refine``: from the refinement's confirmation, ``<campaign>/refine/confirm.parquet``).
 """
 from __future__ import annotations
@@ -44,7 +44,7 @@ def main() -> None:
         f"# confirmed candidate (experiments/headline_campaign.py, {origin}), written by experiments/headline_variant.py.",
         f"# [body]: the body; [params]: its one k2 for every speed. On confirmation (12 s runs, last 8 s, {starts} starts,",
         f"# MuJoCo C) it met {len(met)} of {len(hl.CONSTRAINTS)} headline constraints (score {row['score']:.3f}).",
-        "# Check it: quadgait headline --schedule speed_schedule_headline.toml --starts 4",
+        "# Check it: quadgait headline --schedule FILE --starts 4",
     ]
     text = "\n".join(header) + "\n" + tomli_w.dumps(doc)
     Path(args.out).write_text(text)

@@ -1,8 +1,10 @@
 """The files bundled with the package (``quadgait/assets``), found through :mod:`importlib.resources`.
 
-- ``quadruped.xml``: the body (docs/model.md, the body);
-- ``speed_schedule.toml``: the speed schedule of the bundled body;
-- ``speed_schedule_gallop.toml``: the speed schedule of the gallop body (docs/gallery.md);
+- ``quadruped.xml``: the body, the one-body campaign's headline body (docs/model.md, the body);
+- ``speed_schedule.toml``: the speed schedule of the bundled body, with its one k2 (docs/headline.md);
+- ``speed_schedule_walktrot.toml``, ``speed_schedule_gallop.toml``: named body variants with their
+  schedules, each body in its [body] table: the walk-trot body (bundled before 0.6) and the gallop
+  body (docs/gallery.md);
 - ``demo_sweep.toml``: the demo's sweep;
 - ``gaits/<gait>.toml``: the gait gallery's parameter files.
 

@@ -113,7 +113,7 @@ def test_design_runs_both_arms_at_every_command_and_table1():
                      [{"trunk_mass": 1.5}, {"trunk_mass": 2.0}], h, seeds=[5, 6])
     assert len(sets) == 2 * h.runs_per_candidate(schedule) == 2 * (5 * 2 * 2 + 2)
     k = sets[(sets.candidate == 0) & (sets.arm == "K")]
-    assert sorted(set(k.speed_command)) == pytest.approx([0.3, 0.8067, 1.1, 1.3133, 1.82], abs=1e-3)
+    assert sorted(set(k.speed_command)) == pytest.approx([0.3, 0.8333, 1.1, 1.3667, 1.9], abs=1e-3)
     assert set(k.load_feedback_gain) == {0.12}
     assert set(sets[sets.arm == "control"].load_feedback_gain) == {0.0}
     t1 = sets[sets.arm == "table1"]
@@ -138,8 +138,8 @@ def test_cli_headline_runs_and_reports_every_constraint(capsys):
     doc = json.loads(out)
     for name in hl.CONSTRAINTS:
         assert 0.0 <= doc[name] <= 1.0 and isinstance(doc[f"{name}_met"], bool)
-    assert doc["commands"] == pytest.approx([0.3, 1.06, 1.1, 1.82], abs=1e-2)
-    assert len(doc["gaits_K"]) == len(doc["gaits_control"]) == 4
+    assert doc["commands"] == pytest.approx([0.3, 1.1, 1.9], abs=1e-2)  # the middle command is the 1.1 m/s knot
+    assert len(doc["gaits_K"]) == len(doc["gaits_control"]) == 3
     assert doc["provenance"]["quadgait"]
 
 
@@ -201,9 +201,9 @@ def test_fore_mass_fraction_moves_the_weight_onto_the_fore_legs():
         loads[f] = com_x
         assert B.current_value(B._from_mj_model(m, "x", "x"), "fore_mass_fraction") == pytest.approx(f)
     assert loads[0.5] == pytest.approx(0.0, abs=1e-9)
-    # the trunk's own centre moves 0.1854 (2 x 0.65 - 1) = 0.0556 m ahead; the whole body's by its mass share
+    # the trunk's own centre moves hip_x (2 x 0.65 - 1) ahead; the whole body's by its mass share
     trunk_share = base.mj_model.body_mass[base.trunk_body] / base.total_mass
-    assert loads[0.65] == pytest.approx(0.1854 * 0.3 * trunk_share, rel=1e-6)
+    assert loads[0.65] == pytest.approx(B.current_value(base, "hip_x") * 0.3 * trunk_share, rel=1e-6)
     with pytest.raises(B.BodyError, match="fore_mass_fraction must be in"):
         B.variant_model(base, {"fore_mass_fraction": 1.2})
 
@@ -216,5 +216,5 @@ def test_pitch_inertia_ratio_scales_only_the_pitch_moment_and_commutes_with_mass
     np.testing.assert_array_equal(one.body_inertia[t], two.body_inertia[t])
     box = 3.0 * (0.15 ** 2 + 0.03 ** 2) / 3.0
     assert one.body_inertia[t][1] == pytest.approx(2.0 * box)
-    assert one.body_inertia[t][0] == pytest.approx(base.mj_model.body_inertia[t][0] * 3.0 / 1.763)
-    assert B.current_value(base, "pitch_inertia_ratio") == pytest.approx(1.0)
+    assert one.body_inertia[t][0] == pytest.approx(base.mj_model.body_inertia[t][0] * 3.0 / base.mj_model.body_mass[t])
+    assert B.current_value(base, "pitch_inertia_ratio") == pytest.approx(1.0984, abs=1e-4)  # the bundled body's

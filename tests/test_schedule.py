@@ -132,7 +132,8 @@ def test_a_schedule_carries_its_k2_into_speed_sweeps_and_the_headline(tmp_path, 
     from quadgait.workflows import headline as hl
     from quadgait.workflows import sweep as sw
 
-    text = open(default_schedule().source).read() + "\n[params]\nk2 = 0.123\n"
+    own = open(default_schedule().source).read()
+    text = own[: own.index("\n[params]") + 1] + "[params]\nk2 = 0.123\n"  # the bundled schedule's knots, another k2
     path = tmp_path / "with_k2.toml"
     path.write_text(text)
     schedule = load_schedule(path)
