@@ -1,10 +1,11 @@
 """Gait transitions on speed ramps and their hysteresis (issue 14): docs/ramps.md and its figures.
 
-1. The bundled body and schedule: ramps 0.3 -> 1.2 -> 0.3 m/s, k2 in K2, ramp times in
-   RAMP_TIMES (each way; 5 s holds), REPLICATES random CPG starts each: the walk <-> trot
-   transition speeds going up and coming down, and the hysteresis width.
+1. The bundled body along its whole schedule: ramps 0.3 -> 1.9 -> 0.3 m/s, k2 in K2 (the
+   schedule's own 0.231 among them), ramp times in RAMP_TIMES (each way; 5 s holds), REPLICATES
+   random CPG starts each: the walk <-> trot and trot <-> canter/gallop transition speeds going up
+   and coming down, and the hysteresis widths.
 2. The same speeds at constant command (12 s, last 8 s analysed, REPLICATES starts): where
-   the constant-speed map changes from walk to trot, beside the ramps.
+   the constant-speed map changes from walk to trot and from trot to the fast gaits, beside the ramps.
 3. The gallop body on its own schedule (speed_schedule_gallop.toml): one ramp 0.33 -> 1.57 -> 0.33 m/s
    at k2 = 0.08, REPLICATES starts: walk <-> trot and trot <-> canter/gallop.
 
@@ -29,9 +30,11 @@ from quadgait.workflows import ramp as rp
 from quadgait.workflows import sweep as sw
 
 ROOT = Path(__file__).resolve().parent.parent
-K2 = (0.04, 0.08, 0.12, 0.16)
+K2 = (0.16, 0.23137413858955785, 0.3)  # around the bundled schedule's one k2 (0.231)
 RAMP_TIMES = (20.0, 40.0, 80.0)
-LOW, HIGH, HOLD = 0.3, 1.2, 5.0
+LOW, HIGH, HOLD = 0.3, 1.9, 5.0  # the bundled schedule's range
+FAST = ("canter", "gallop_transverse", "gallop_rotary")
+PAIRS = {"walk <-> trot": ("walk", ("trot",)), "trot <-> canter/gallop": ("trot", FAST)}
 
 
 def ramps(work: Path, replicates: int) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]:
@@ -56,7 +59,7 @@ def ramps(work: Path, replicates: int) -> tuple[pd.DataFrame, pd.DataFrame, pd.D
 
 def constant_map(work: Path, replicates: int) -> pd.DataFrame:
     spec = sw.validate_spec(sw.SweepSpec(
-        axes=(sw.parse_axis(f"speed={LOW}:{HIGH}:19"), sw.parse_axis("k2=" + ",".join(str(k) for k in K2))),
+        axes=(sw.parse_axis(f"speed={LOW}:{HIGH}:17"), sw.parse_axis("k2=" + ",".join(str(k) for k in K2))),
         replicates=replicates, seed=14, duration=12.0, window=8.0, engine="mujoco"))
     t0 = time.perf_counter()
     sw.run_sweep(spec, work / "constant")
@@ -64,38 +67,50 @@ def constant_map(work: Path, replicates: int) -> pd.DataFrame:
     return sw.read_sweep(work / "constant")
 
 
-def walk_trot_boundary(table: pd.DataFrame) -> pd.DataFrame:
-    """Per k2: the lowest command from which trots are the majority at every faster command."""
+def boundaries(table: pd.DataFrame) -> pd.DataFrame:
+    """Per k2, at constant command: the lowest command from which walks are the minority at every faster
+    command (``constant_trot_from``), and the lowest from which canters and gallops are the majority at
+    every faster one (``constant_fast_from``)."""
+    from quadgait.analysis.naming import family
+
+    def lowest_from(share):
+        speeds, ok = share.index.to_numpy(), share.to_numpy() > 0.5
+        above = [s for i, s in enumerate(speeds) if ok[i:].all()]
+        return min(above) if above else np.nan
+
     rows = []
     for k2, g in table.groupby("load_feedback_gain"):
-        share = g.assign(trot=g["gait"] == "trot").groupby("speed_command")["trot"].mean()
-        speeds = share.index.to_numpy()
-        ok = share.to_numpy() > 0.5
-        above = [s for i, s in enumerate(speeds) if ok[i:].all()]
-        rows.append({"load_feedback_gain": k2, "constant_trot_from": min(above) if above else np.nan,
-                     "constant_walk_below": speeds[~ok].max() if (~ok).any() else np.nan})
+        fam = g["gait"].map(family)
+        by = g.assign(notwalk=fam != "walk", fast=fam.isin(FAST)).groupby("speed_command")
+        rows.append({"load_feedback_gain": k2, "constant_trot_from": lowest_from(by["notwalk"].mean()),
+                     "constant_fast_from": lowest_from(by["fast"].mean())})
     return pd.DataFrame(rows)
+
+
+def pair_rows(h: pd.DataFrame, slow: str, fast: tuple[str, ...]) -> pd.DataFrame:
+    return h[((h["from"] == slow) & h["to"].isin(fast))]
 
 
 def figure(h: pd.DataFrame, boundary: pd.DataFrame, path: Path) -> None:
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(7.5, 4.2), layout="constrained")
-    ax = fig.add_subplot()
-    walk_trot = h[(h["from"] == "walk") & (h["to"] == "trot")]
+    fig = Figure(figsize=(11, 4.4), layout="constrained")
     colours = dict(zip(RAMP_TIMES, ("#1f77b4", "#2ca02c", "#d62728")))
     offsets = dict(zip(RAMP_TIMES, (-0.006, 0.0, 0.006)))
-    for rt, g in walk_trot.groupby("ramp_time"):
-        x = g["load_feedback_gain"] + offsets[rt]
-        rate = (HIGH - LOW) / rt
-        ax.plot(x, g["up_command"], "^", color=colours[rt], ms=5, label=f"up, ramp {rt:g} s ({rate:.3f} m/s^2)")
-        ax.plot(x, g["down_command"], "v", color=colours[rt], ms=5, mfc="none", label=f"down, ramp {rt:g} s")
-    ax.plot(boundary["load_feedback_gain"], boundary["constant_trot_from"], "ks-", ms=6, lw=1,
-            label="constant speed: trots from")
-    ax.set_xlabel("k2, load feedback gain (1/N)")
-    ax.set_ylabel("speed command at the walk <-> trot change (m/s)")
-    ax.set_title("walk -> trot going up, trot -> walk coming down (bundled body, MuJoCo C)", fontsize=10)
-    ax.legend(fontsize=7, ncol=2)
+    columns = {"walk <-> trot": "constant_trot_from", "trot <-> canter/gallop": "constant_fast_from"}
+    for i, (name, (slow, fast)) in enumerate(PAIRS.items()):
+        ax = fig.add_subplot(1, 2, i + 1)
+        for rt, g in pair_rows(h, slow, fast).groupby("ramp_time"):
+            x = g["load_feedback_gain"] + offsets[rt]
+            rate = (HIGH - LOW) / rt
+            ax.plot(x, g["up_command"], "^", color=colours[rt], ms=5, label=f"up, ramp {rt:g} s ({rate:.3f} m/s^2)")
+            ax.plot(x, g["down_command"], "v", color=colours[rt], ms=5, mfc="none", label=f"down, ramp {rt:g} s")
+        ax.plot(boundary["load_feedback_gain"], boundary[columns[name]], "ks-", ms=6, lw=1,
+                label="constant speed: from")
+        ax.set_xlabel("k2, load feedback gain (1/N)")
+        ax.set_ylabel(f"speed command at the {name} change (m/s)")
+        ax.set_title(f"{name}: up (filled), down (open); bundled body, MuJoCo C", fontsize=9)
+        ax.legend(fontsize=7, ncol=2)
     fig.savefig(path)
 
 
@@ -108,23 +123,24 @@ def main() -> None:
     docs = ROOT / "docs"
     windows, transitions, h = ramps(work, args.replicates)
     table = constant_map(work, args.replicates)
-    boundary = walk_trot_boundary(table)
+    boundary = boundaries(table)
     h.to_csv(docs / "ramp_hysteresis.csv", index=False)
     figure(h, boundary, docs / "ramp_hysteresis.png")
     example = windows[(windows["ramp_time"] == 40.0) & (windows["replicate"] == 0)]
     ramp_ribbons(example, transitions[(transitions["ramp_time"] == 40.0) & (transitions["replicate"] == 0)],
                  path=docs / "ramp_ribbons.png")
-    walk_trot = h[(h["from"] == "walk") & (h["to"] == "trot")]
-    summary = walk_trot.groupby(["ramp_time", "load_feedback_gain"]).agg(
-        n=("width", "size"), up=("up_command", "mean"), down=("down_command", "mean"), width=("width", "mean"),
-        width_sd=("width", "std"))
     n_ramps = windows.groupby(["ramp_time", "set_id"]).ngroups
     fell = windows.groupby(["ramp_time", "set_id"])["leg_reached"].first().ne("complete").sum()
-    print(f"{n_ramps} ramps, {fell} fell; walk<->trot pairs found in {len(walk_trot)}")
-    print(summary.round(3).to_string())
+    print(f"{n_ramps} ramps, {fell} fell")
+    for name, (slow, fast) in PAIRS.items():
+        rows = pair_rows(h, slow, fast)
+        summary = rows.groupby(["ramp_time", "load_feedback_gain"]).agg(
+            n=("width", "size"), up=("up_command", "mean"), down=("down_command", "mean"), width=("width", "mean"),
+            width_sd=("width", "std"))
+        print(f"{name}: pairs found in {len(rows)} ramps")
+        print(summary.round(3).to_string())
     print(boundary.round(3).to_string(index=False))
-    other = transitions[~transitions["from"].isin(["walk", "trot"]) | ~transitions["to"].isin(["walk", "trot"])]
-    print("other transitions:", other.groupby(["direction", "from", "to"]).size().to_dict())
+    print("all transitions:", transitions.groupby(["direction", "from", "to"]).size().to_dict())
 
     # The gallop body on its own schedule: walk, trot and the fast gaits on one ramp.
     spec = rp.ramp_spec(rp.RampSettings(speed_low=0.33, speed_high=1.57, ramp_time=40.0, hold=HOLD),

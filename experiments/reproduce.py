@@ -4,19 +4,19 @@ One resumable sweep (``runs/reproduce``): the speed command of the bundled speed
 x the loading feedback gain k2, each combination from --replicates random CPG starts.
 From it (figures in docs/, a results table in docs/reproduce_results.csv):
 
-a. gait vs speed with k2 = 0.08 (the paper: walks slow, trot near 1.1 m/s, canters and
+a. gait vs speed with the feedback (k2 = the schedule's own, 0.231 on the bundled body; the paper: walks slow, trot near 1.1 m/s, canters and
    transverse gallops fast);
 b. the same with k2 = 0 (the hard-wired trot should persist);
 c. the heatmap of gait over speed x k2;
 d. the body tilt over each diagonal pair's support while trotting (k2 = 0: the CPGs'
    hard-wired trot) vs speed, and the 3 x 3 map of the two pairs' tilt types at a
-   speed to the gait that emerges at that speed with k2 = 0.08;
+   speed to the gait that emerges at that speed with feedback;
 e. duty factor and stride frequency vs speed and Froude number, beside the animal
    trend (Alexander & Jayes 1983, J. Zool. 201:135-152: walk-trot near Froude 0.5,
    trot-gallop near 2-3; duty factor falls with speed).
 
-Usage: python experiments/reproduce.py [--speeds 0.3:2.5:12] [--k2 0:0.16:9] [--replicates 3]
-       [--duration 10] [--out runs/reproduce] [--docs docs] [--schedule FILE --k2-feedback K --engine mujoco]
+Usage: python experiments/reproduce.py [--speeds 0.3:1.9:9] [--k2 K,K,...] [--replicates 3]
+       [--duration 10] [--out runs/reproduce] [--docs docs] [--schedule FILE --k2-feedback K --engine mujoco|mjx]
 """
 
 from __future__ import annotations
@@ -33,7 +33,8 @@ from quadgait.viz import heatmap
 from quadgait.viz.plot import GAIT_COLORS
 from quadgait.workflows import sweep as sw
 
-K2_PAPER = 0.08
+K2_PAPER = 0.08  # Table 1's k2: the feedback arm where the schedule names no k2 of its own
+K2_BUNDLED = "0,0.04,0.08,0.12,0.16,0.2,0.23137413858955785,0.28,0.32"  # --k2: with the bundled schedule's own
 
 
 def run(args) -> pd.DataFrame:
@@ -75,7 +76,7 @@ def by_speed(table: pd.DataFrame, k2: float) -> pd.DataFrame:
 
 
 def fig_profiles(table: pd.DataFrame, docs: Path) -> None:
-    for k2, name in ((K2_PAPER, "a_gait_vs_speed_k2_0.08"), (0.0, "b_gait_vs_speed_k2_0")):
+    for k2, name in ((K2_PAPER, "a_gait_vs_speed_feedback"), (0.0, "b_gait_vs_speed_k2_0")):
         sub = table[np.isclose(table["load_feedback_gain"], k2)]
         heatmap.profile(sub, "speed_command", path=docs / f"reproduce_{name}.png",
                         title=f"footfall gait and speed along the speed schedule, k2 = {k2:g}")
@@ -87,7 +88,7 @@ def fig_heatmap(table: pd.DataFrame, docs: Path) -> None:
 
 
 def tilt_analysis(table: pd.DataFrame, docs: Path) -> pd.DataFrame:
-    """Tilt types of the hard-wired trot (k2 = 0) per speed, and the gait at k2 = 0.08 at that speed."""
+    """Tilt types of the hard-wired trot (k2 = 0) per speed, and the gait with feedback at that speed."""
     from quadgait.analysis.gait import TILT_THRESHOLD_RAD
 
     trot0 = table[np.isclose(table["load_feedback_gain"], 0.0) & (table["gait"] == "trot")].copy()
@@ -165,17 +166,23 @@ def fig_speed_vs_command(fb: pd.DataFrame, nofb: pd.DataFrame, docs: Path) -> No
 def main() -> None:
     global K2_PAPER
     ap = argparse.ArgumentParser()
-    ap.add_argument("--speeds", default="0.3:2.5:12")
-    ap.add_argument("--k2", default="0:0.16:9")
+    ap.add_argument("--speeds", default="0.3:1.9:9")
+    ap.add_argument("--k2", default=K2_BUNDLED)
     ap.add_argument("--replicates", type=int, default=3)
     ap.add_argument("--duration", type=float, default=10.0)
     ap.add_argument("--out", default="runs/reproduce")
     ap.add_argument("--docs", default="docs")
     ap.add_argument("--schedule", default=None, help="A speed schedule (its [body] is the body) [the bundled one].")
-    ap.add_argument("--engine", default="mjx")
-    ap.add_argument("--k2-feedback", type=float, default=K2_PAPER,
-                    help="The k2 of the feedback arm (figures a, d, e); it must be a value of --k2 [0.08].")
+    ap.add_argument("--engine", default="mujoco")
+    ap.add_argument("--k2-feedback", type=float, default=None,
+                    help="The k2 of the feedback arm (figures a, d, e); it must be a value of --k2 "
+                         "[the schedule's [params] k2, else Table 1's 0.08].")
     args = ap.parse_args()
+    if args.k2_feedback is None:
+        from quadgait.inputs.schedule import load_schedule
+
+        own = load_schedule(args.schedule) if args.schedule else load_schedule()
+        args.k2_feedback = float(own.params.get("load_feedback_gain", K2_PAPER))
     K2_PAPER = args.k2_feedback
     docs = Path(args.docs)
     docs.mkdir(parents=True, exist_ok=True)
@@ -186,12 +193,14 @@ def main() -> None:
     tilts = tilt_analysis(table, docs)
     fig_duty_stride(fb, nofb, docs)
     fig_speed_vs_command(fb, nofb, docs)
-    results = fb.add_suffix("_k2_0.08").join(nofb.add_suffix("_k2_0"))
+    results = fb.add_suffix("_feedback").join(nofb.add_suffix("_k2_0"))
+    results.insert(0, "k2_feedback", K2_PAPER)
     results.to_csv(docs / "reproduce_results.csv", float_format="%.4g")
     tilts.to_csv(docs / "reproduce_tilt.csv", index=False)
     pd.set_option("display.width", 200)
-    print(results[["gait_k2_0.08", "gaits_k2_0.08", "speed_mps_k2_0.08", "gait_k2_0", "gaits_k2_0",
-                   "speed_mps_k2_0", "duty_k2_0.08", "froude_k2_0.08"]].to_string(float_format=lambda v: f"{v:.2f}"))
+    print(f"feedback arm: k2 = {K2_PAPER:g}")
+    print(results[["gait_feedback", "gaits_feedback", "speed_mps_feedback", "gait_k2_0", "gaits_k2_0",
+                   "speed_mps_k2_0", "duty_feedback", "froude_feedback"]].to_string(float_format=lambda v: f"{v:.2f}"))
     print(f"body: {default_body().total_mass:.2f} kg")
 
 

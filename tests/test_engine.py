@@ -117,7 +117,8 @@ def test_c_engine_body_variants_one_model_per_set():
     variants = B.variants({"trunk_mass": [1.5, 2.2]})
     cfg = dataclasses.replace(TINY_C, duration=1.0, record_window=0.5)
     both = simulate(P.TABLE1, seeds=[5, 5], body=variants, config=cfg)
-    np.testing.assert_allclose(both.mass, [1.5 + 4 * 0.3850, 2.2 + 4 * 0.3850], rtol=1e-3)
+    legs = 4 * (0.19697 + 0.32090)  # the bundled body's thigh and moving part (docs/model.md)
+    np.testing.assert_allclose(both.mass, [1.5 + legs, 2.2 + legs], rtol=1e-3)
     second = simulate(P.TABLE1, seeds=5, body=B.variants({"trunk_mass": [2.2]}), config=cfg)
     np.testing.assert_array_equal(both.recording.trunk_pos[1], second.recording.trunk_pos[0])
     assert not np.array_equal(both.recording.trunk_pos[0], both.recording.trunk_pos[1])
@@ -258,18 +259,20 @@ def test_c_engine_records_qpos_for_rendering():
 def test_pd_limit_checks_each_set_against_its_own_body_and_the_phase_s_leg_length():
     body = B.default_body()
     cfg = TINY_C.validate(body)
-    # The hip's inertia falls with a shorter leg: the same swing gain passes with l_d_sw = 0.13 m, not 0.057 m.
-    long_leg = P.broadcast(P.TABLE1.replace(Kv_hip_sw=12.0, l_d_sw=0.13))
+    # The hips' inertia falls with a shorter leg: the same swing gain passes with l_d_sw = 0.13 m, not 0.057 m
+    # (limits 10.3 and 6.8 N m s/rad on the bundled body).
+    long_leg = P.broadcast(P.TABLE1.replace(Kv_hip_sw=8.0, l_d_sw=0.13))
     sim.check_pd_stability(long_leg, body, cfg)
-    with pytest.raises(ParameterError, match="Kv_hip_sw=12.*l_d_sw=0.057"):
-        sim.check_pd_stability(P.broadcast(P.TABLE1.replace(Kv_hip_sw=12.0)), body, cfg)
-    # A light body with low gains next to a heavy one with high gains: each is stable on its own body.
+    with pytest.raises(ParameterError, match="Kv_hip_sw=8.*l_d_sw=0.057"):
+        sim.check_pd_stability(P.broadcast(P.TABLE1.replace(Kv_hip_sw=8.0)), body, cfg)
+    # A light body with low gains next to a heavy one with high gains: each is stable on its own body
+    # (knee limits 377 and 86 N s/m).
     heavy, light = {"shank_mass": 0.6}, {"shank_mass": 0.05}
-    params = P.batch([{"Kv_knee_st": 500.0}, {"Kv_knee_st": 20.0}])
+    params = P.batch([{"Kv_knee_st": 300.0}, {"Kv_knee_st": 20.0}])
     values = {"shank_mass": np.asarray([heavy["shank_mass"], light["shank_mass"]])}
     sim.check_pd_stability(params, body, cfg, values)
     swapped = {"shank_mass": values["shank_mass"][::-1].copy()}
-    with pytest.raises(ParameterError, match="Kv_knee_st=500"):
+    with pytest.raises(ParameterError, match="Kv_knee_st=300"):
         sim.check_pd_stability(params, body, cfg, swapped)
 
 
@@ -278,6 +281,9 @@ def test_a_gain_just_under_the_limit_stays_finite_and_one_past_it_diverges():
     body = B.default_body()
     inv_knee = sim._inverse_inertia(body, (), 0.13)[1]
     limit = 2.0 / (0.001 * inv_knee)  # h Kv / m = 2 (Kp's share is small here)
+    # The block's largest eigenvalue, not one knee's own (M^-1)_ii: at the diagonal's limit the four
+    # knees pushing the light trunk together already diverge.
+    assert limit < 0.8 * 2.0 / (0.001 * 4.87)
     cfg = dataclasses.replace(TINY_C, duration=0.5, record_window=0.1)
     ok = simulate(P.TABLE1.replace(Kv_knee_st=0.8 * limit), config=cfg)
     assert not ok.diverged[0]

@@ -203,7 +203,7 @@ def _cli(capsys, args):
     "args, message",
     [
         (["--profile", "0:0.3,10:0.5,5:0.4"], "knot times must increase"),
-        (["--speed", "0.1:1.4"], "outside the schedule's range 0.3-1.82 m/s"),
+        (["--speed", "0.1:1.4"], "outside the schedule's range 0.3-1.9 m/s"),
         (["--speed", "1.2:0.4"], "LO <= HI"),
         (["--speed", "0.3:x"], "not a number"),
         (["--speed", "0.3:1.0", "--ramp", "k2=0.1"], "expected A:B"),

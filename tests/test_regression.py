@@ -1,10 +1,12 @@
 """Refactors change no number: recordings and tables against references written before them.
 
-The references in ``tests/data/regression/`` were written by the code before the engine-contract
-refactor (issue 22: one fall, fault and record rule for both engines, ``Controller.apply`` taking
-the parameters), from a worktree of commit 3d8a37c::
+The references in ``tests/data/regression/`` were first written by the code before the engine-contract
+refactor (issue 22), from a worktree of commit 3d8a37c, and the refactored code matched them bit for
+bit. When the headline body became the bundled body (0.6) they were written again, by that same code
+on the new body (what changed was quadgait/assets; the one code change beside it, a stricter PD-limit
+check, refuses gains and changes no number)::
 
-    PYTHONPATH=<old checkout> python tests/test_regression.py --write tests/data/regression
+    python tests/test_regression.py --write tests/data/regression
 
 Each case is a small run of a public entry point: the conftest batch in both engines, with and
 without a parameter profile; a sweep, a search generation, an atlas generation and a ramp on

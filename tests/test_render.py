@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from quadgait.body import default_body
+from quadgait.body import current_value, default_body
 from quadgait.errors import QuadgaitError
 from quadgait.viz import render as R
 
@@ -287,13 +287,14 @@ def test_render_rollout_real_time_subsampling_and_divergence(gl, body, tmp_path)
 def test_render_rollout_draws_the_sets_body_variant(gl, body, tmp_path):
     qpos = _poses(body, [0.0])[None].repeat(2, axis=0)
     assert R._variant_model(body, {}, 0) is body  # no body variants: the body itself
-    fake = _fake_rollout(qpos, 0.01, {"hip_x": np.array([0.1854, 0.30])})
+    hip_x = current_value(body, "hip_x")
+    fake = _fake_rollout(qpos, 0.01, {"hip_x": np.array([hip_x, 0.30])})
     lf_thigh = 2
     base = R._variant_model(body, fake.body_values, 0)
-    assert base is not body.mj_model and base.body_pos[lf_thigh][0] == pytest.approx(0.1854)
+    assert base is not body.mj_model and base.body_pos[lf_thigh][0] == pytest.approx(hip_x)
     variant = R._variant_model(body, fake.body_values, 1)
     assert variant.body_pos[lf_thigh][0] == pytest.approx(0.30)
-    assert body.mj_model.body_pos[lf_thigh][0] == pytest.approx(0.1854)  # untouched
+    assert body.mj_model.body_pos[lf_thigh][0] == pytest.approx(hip_x)  # untouched
     a = R.render_rollout(fake, body, tmp_path / "base.gif", index=0, width=96, height=64)
     b = R.render_rollout(fake, body, tmp_path / "wide.gif", index=1, width=96, height=64)
     with Image.open(a) as ia, Image.open(b) as ib:

@@ -153,7 +153,7 @@ def test_simulate_refuses_bad_batches_before_compiling():
 def test_trunk_box_below_the_floor_is_a_fall_without_a_contact_pair():
     """The model has no trunk-floor pair; a trunk corner at or under z = 0 flags the set as fallen."""
     xml = B.DEFAULT_MODEL.read_text()
-    home = 'qpos="0 0 0.23 1 0 0 0  0 0.13  0 0.13  0 0.13  0 0.13"'
+    home = 'qpos="0 0 0.2302341980645737 1 0 0 0  0 0.13  0 0.13  0 0.13  0 0.13"'
     assert home in xml
     # trunk centre 2.5 cm up (its lowest face 0.5 cm under the floor), legs folded forward clear of it
     low = xml.replace(home, 'qpos="0 0 0.025 1 0 0 0  1.57 0.13  1.57 0.13  1.57 0.13  1.57 0.13"')

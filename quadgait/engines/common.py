@@ -310,34 +310,34 @@ def record_sample(feet: Any, cpg_state: Any, load: Any, qpos: Any, hip_angle: An
     }
 
 
-def joint_inverse_inertia(model: mujoco.MjModel, body: Body, qpos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(hip, knee) diagonal of the inverse joint-space inertia M^-1 at ``qpos``, [4] each (1/(kg m^2), 1/kg).
+def joint_inverse_inertia(model: mujoco.MjModel, body: Body, qpos: np.ndarray) -> tuple[float, float]:
+    """Largest eigenvalue of the hip block and of the knee block of the inverse joint-space inertia
+    M^-1 at ``qpos`` (1/(kg m^2), 1/kg).
 
-    1 / (M^-1)_ii is the inertia a joint's own torque meets with the rest of the body free
-    (armature included): the mass m of the explicit PD limit in :func:`check_pd_stability`.
+    The four hips (and the four knees) of one phase share one PD gain and are coupled through the
+    trunk, so explicit PD on them is stable while h Kv lambda_max < 2, not merely h Kv (M^-1)_ii < 2:
+    on a light trunk the legs pushing together meet less inertia than one leg alone (on the bundled
+    body lambda_max is 1.39x the knees' largest diagonal and 2.06x the hips'). Armature included;
+    1 / lambda_max is the mass m of the explicit PD limit in :func:`check_pd_stability`.
     """
     d = mujoco.MjData(model)
     d.qpos[:] = qpos
     mujoco.mj_forward(model, d)
-    inv = np.zeros(model.nv)
-    for i in np.concatenate([body.hip_dof, body.knee_dof]):
-        e = np.zeros((1, model.nv))
-        e[0, i] = 1.0
-        x = np.zeros((1, model.nv))
-        mujoco.mj_solveM(model, d, x, e)
-        inv[i] = x[0, i]
-    return inv[body.hip_dof], inv[body.knee_dof]
+    inverse = np.zeros((model.nv, model.nv))
+    mujoco.mj_solveM(model, d, inverse, np.eye(model.nv))
+    inverse = 0.5 * (inverse + inverse.T)
+    return tuple(float(np.linalg.eigvalsh(inverse[np.ix_(dofs, dofs)]).max()) for dofs in (body.hip_dof, body.knee_dof))
 
 
 @functools.lru_cache(maxsize=256)
 def _inverse_inertia(body: Body, values: tuple[tuple[str, float], ...], knee: float) -> tuple[float, float]:
-    """Largest hip and knee (M^-1)_ii of a body variant in its start posture with every knee at length ``knee``."""
+    """The hip and knee blocks' largest M^-1 eigenvalue (:func:`joint_inverse_inertia`) of a body variant in
+    its start posture with every knee at length ``knee``."""
     model = variant_model(body, dict(values)) if values else body.mj_model
     key = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_KEY, "home")
     qpos = np.array(model.key_qpos[key] if key >= 0 else model.qpos0)
     qpos[body.knee_qpos] = knee
-    hip, knee_inv = joint_inverse_inertia(model, body, qpos)
-    return float(np.max(hip)), float(np.max(knee_inv))
+    return joint_inverse_inertia(model, body, qpos)
 
 
 def check_pd_stability(params: Params, body: Body, config: SimConfig, body_values: dict | None = None) -> None:
@@ -346,10 +346,10 @@ def check_pd_stability(params: Params, body: Body, config: SimConfig, body_value
     The PD law (Eqs. 8-9) is evaluated at the start of a step and the physics integrates
     semi-implicit Euler, so a joint of inertia m under gains Kp, Kv at step h is stable
     only while a = h Kv / m < 2 and h^2 Kp / m + 2 a < 4 (the eigenvalues of one step of
-    m x'' = -Kp x - Kv x'). m is 1 / (M^-1)_ii (:func:`joint_inverse_inertia`) in the
-    start posture with the knees at the phase's target length l_d (the hip's inertia falls
-    with a shorter leg: 0.0085 kg m^2 at 0.13 m, 0.0049 at 0.057 m for the bundled body),
-    per body variant, each set against its own body. Past the limit a set diverges within
+    m x'' = -Kp x - Kv x'). m is 1 / lambda_max of the joints' block of M^-1
+    (:func:`joint_inverse_inertia`: the legs share the gain and couple through the trunk) in the
+    start posture with the knees at the phase's target length l_d (the hips' inertia falls
+    with a shorter leg), per body variant, each set against its own body. Past the limit a set diverges within
     a few steps; this check names the gain instead.
     """
     h = config.timestep(body)
