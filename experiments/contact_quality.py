@@ -1,6 +1,6 @@
 """Contact quality: the data behind the gait analysis's contact thresholds (issue 16).
 
-Runs the demo sweep (k2 x theta_d.st, 209 sets) and the speed x k2 map (32 x 32 = 1024 sets on
+Runs the demo sweep (quadgait/assets/demo_sweep.toml) and the speed x k2 map (32 x 32 = 1024 sets on
 the speed schedule, 10 s, last 5 s analysed) and keeps every set's recording (foot contacts and
 the CPG's swing phases), then:
 

@@ -1,6 +1,6 @@
 """Cost of transport per gait over speed, and where the model's transitions sit against the cost crossings (issue 26.1).
 
-For each body (the bundled one, the gallop body, the headline variant) with its own speed
+For each body (the bundled one, the walk-trot body bundled before 0.6, the gallop body) with its own speed
 schedule and k2, a sweep of ``--commands`` speed commands over the schedule's range, each with
 k2 = K (the gaits the feedback makes) and k2 = 0 (the hard-wired trot, also beyond its natural
 range), from ``--starts`` random starts, 12 s runs, the last 8 s analysed, MuJoCo C.

@@ -69,7 +69,7 @@ def main() -> None:
             if engine == "mujoco":
                 import shutil
 
-                shutil.copy(Path(tmp) / "demo-mujoco" / "_plots" / "heatmap_load_feedback_gain_hip_target_stance.png",
+                shutil.copy(Path(tmp) / "demo-mujoco" / "_plots" / "heatmap_load_feedback_gain_speed_command.png",
                             Path(args.out).parent / "demo_heatmap.png")
             print(f"demo {engine}: {wall:.1f} s; {text.splitlines()[1] if len(text.splitlines()) > 1 else ''}",
                   flush=True)

@@ -234,7 +234,7 @@ def test_bundled_demo_sweep_is_a_few_hundred_sets():
 
     spec = _sweep_spec((), (), None, str(sw.DEMO_SWEEP), None, {})
     assert 100 <= sw.n_sets(spec) <= 400
-    assert [a.column for a in spec.axes] == ["load_feedback_gain", "hip_target_stance"]
+    assert [a.column for a in spec.axes] == ["load_feedback_gain", "speed_command"]
 
 
 def test_sweep_params_applies_the_files_meta_run_settings(tmp_path, capsys):

@@ -331,7 +331,7 @@ def _sweep_plots(spec, table, out: Path) -> list[Path]:
 @click.option("--engine", type=click.Choice(("auto", *ENGINE_CHOICES)), default="auto", show_default=True,
               help=AUTO_ENGINE_HELP)
 def demo(out_dir, quiet, engine) -> None:
-    """A small default sweep (k2 x theta_d.st, 209 sets) with its heatmap, into ./quadgait-demo/."""
+    """A small default sweep (speed along the bundled schedule x k2, 204 sets) with its heatmap, into ./quadgait-demo/."""
     from quadgait.workflows.sweep import DEMO_SWEEP
 
     engine = _auto_engine(engine)
