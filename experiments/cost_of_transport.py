@@ -16,8 +16,13 @@ From the runs it finds:
   trots extend the trot beyond its natural range), where local linear fits of their costs cross;
   else which is cheaper over that whole range, and by how much (:func:`crossings`).
 
+Beside them, for the bundled body, the hysteresis band of each transition from the speed ramps
+(``docs/ramp_hysteresis.csv``, written by ``experiments/hysteresis.py``): at the body's k2, the mean
+measured speed where the change settles going up and where it comes back coming down, from the
+slowest ramp that changed both ways (:func:`hysteresis_bands`).
+
 Writes ``<out>/cot_runs.parquet``, ``docs/energetics/cot.json`` and a figure per body in the style of
-Hoyt & Taylor (1981): cost against speed per gait, transitions and crossings marked.
+Hoyt & Taylor (1981): cost against speed per gait, transitions, crossings and hysteresis bands marked.
 
 Usage: python experiments/cost_of_transport.py --out runs/cot [--commands 16 --starts 4]
 """
@@ -38,6 +43,8 @@ from quadgait.workflows import sweep as sw
 DOCS = Path(__file__).resolve().parents[1] / "docs" / "energetics"
 BODIES = {"bundled": ("speed_schedule.toml", None), "walktrot": ("speed_schedule_walktrot.toml", 0.08),
           "gallop": ("speed_schedule_gallop.toml", 0.08)}  # None: the schedule's own [params] k2
+RAMPS = Path(__file__).resolve().parents[1] / "docs" / "ramp_hysteresis.csv"
+RAMP_BODY = "bundled"  # the body experiments/hysteresis.py ramps
 ORDER = ("walk", "trot", "fast")  # canter and transverse gallop together, as the headline has them
 COLORS = {"walk": "tab:blue", "trot": "tab:green", "fast": "tab:purple"}
 
@@ -110,7 +117,27 @@ def crossings(t: pd.DataFrame, margin: float = 0.1) -> list[dict]:
     return out
 
 
-def figure(name: str, t: pd.DataFrame, trans: list[dict], cross: list[dict], path: Path) -> None:
+def hysteresis_bands(k2: float, path: Path = RAMPS) -> list[dict]:
+    """Per transition (walk -> trot, trot -> canter/gallop), the ramps' band at ``k2``: mean measured speed
+    going up and coming down, from the slowest ramp time with a pair both ways ([] without the file)."""
+    if not path.exists():
+        return []
+    h = pd.read_csv(path)
+    h = h[np.isclose(h["load_feedback_gain"], k2)]
+    out = []
+    for slow, fast in (("walk", ("trot",)), ("trot", ("canter", "gallop_transverse", "gallop_rotary"))):
+        rows = h[(h["from"] == slow) & h["to"].isin(fast)]
+        if rows.empty:
+            continue
+        rt = float(rows["ramp_time"].max())
+        r = rows[rows["ramp_time"] == rt]
+        out.append({"from": slow, "to": "trot" if slow == "walk" else "fast", "ramp_time": rt, "n": len(r),
+                    "up_speed": float(r["up_speed"].mean()), "down_speed": float(r["down_speed"].mean())})
+    return out
+
+
+def figure(name: str, t: pd.DataFrame, trans: list[dict], cross: list[dict], path: Path,
+           bands: list[dict] = ()) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -133,10 +160,13 @@ def figure(name: str, t: pd.DataFrame, trans: list[dict], cross: list[dict], pat
             ax.axvline(c["speed_mps"], color="k", ls=":", lw=1)
     for tr in trans:
         ax.axvspan(*sorted(tr["between"]), color="0.85", zorder=0)
+    for b in bands:
+        ax.axvspan(b["down_speed"], b["up_speed"], facecolor="none", edgecolor="0.4", hatch="//", lw=0, zorder=0,
+                   label=f"ramp hysteresis {b['from']} <-> {'canter' if b['to'] == 'fast' else b['to']}")
     ax.set_xlabel("measured speed (m/s)")
     ax.set_ylabel("cost of transport, |work| / (m g d)")
-    ax.set_title(f"{name} body: cost per gait (grey: the model's transitions; lines: local fits over\n"
-                 "the common speed range; dotted: a cost crossing)", fontsize=9)
+    ax.set_title(f"{name} body: cost per gait (grey: the model's transitions; hatched: the ramps' hysteresis;\n"
+                 "lines: local fits over the common speed range; dotted: a cost crossing)", fontsize=9)
     ax.legend(fontsize=7, ncol=2)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
@@ -158,12 +188,15 @@ def main() -> None:
         t = runs_of(name, schedule_file, k2, args.commands, args.starts, out)
         tables.append(t)
         trans, cross = transitions(t), crossings(t)
-        figure(name, t, trans, cross, DOCS / f"cot_{name}.png")
+        bands = hysteresis_bands(float(t["K"].iloc[0])) if name == RAMP_BODY else []
+        figure(name, t, trans, cross, DOCS / f"cot_{name}.png", bands)
         per = (t[t["group"].notna() & ~t["fell"]].groupby(["arm", "group"])
                .agg(runs=("cot", "size"), cot=("cot", "median"), speed_lo=("speed_mps", "min"),
                     speed_hi=("speed_mps", "max")).round(3).reset_index().to_dict("records"))
         summary[name] = {"schedule": schedule_file, "K": float(t["K"].iloc[0]), "runs": len(t),
                          "fell": int(t["fell"].sum()), "transitions": trans, "crossings": cross, "groups": per}
+        if bands:
+            summary[name]["hysteresis"] = bands
         print(f"{name}: {len(t)} runs; transitions {[(x['from'], x['to'], round(x['speed_mps'], 2)) for x in trans]}; "
               f"crossings {[(c['between'], c.get('speed_mps'), c.get('cheaper'), c.get('by'), c.get('note')) for c in cross]}",
               flush=True)
