@@ -68,11 +68,36 @@ def test_morris_screening_ranks_the_ishigami_inputs():
     (["--vary", "k2=0:0.2", "--output", "nope", "--samples", "2", "--duration", "1", "--engine", "mujoco"],
      "unknown output 'nope'"),
     (["--vary", "k2=0:0.2", "--output", "family:flying", "--samples", "2"], "unknown gait family"),
+    (["--vary", "k2=0:0.2", "--output", "transition:walk-trot", "--samples", "2"], "needs --ramp-speed LO:HI"),
+    (["--vary", "k2=0:0.2", "--output", "transition:walk-gallop", "--samples", "2", "--ramp-speed", "0.3:1.9"],
+     "unknown transition"),
+    (["--vary", "k2=0:0.2", "--samples", "2", "--ramp-speed", "0.3:1.9", "--duration", "5"],
+     "--duration does not apply to a ramp study"),
 ])
 def test_bad_sensitivity_input(argv, message, tmp_path, capsys):
     with pytest.raises(SystemExit) as stop:
         main(["sensitivity", *argv, "--out", str(tmp_path / "s"), "--quiet"])
     err = capsys.readouterr().err
     assert stop.value.code == 2 and message in err and err.count("\n") == 1, err
-    if "family" in message:  # refused before the design ran: nothing written
+    if "family" in message or "transition" in message or "ramp" in message:  # refused before the design ran
         assert not (tmp_path / "s").exists()
+
+
+def test_a_transition_output_is_where_the_ramp_settles_going_up():
+    """transition:NAME reads a ramp study's transitions: per set the command of the last up-going change from
+    the slow family to the fast one (after any flicker), NaN for a set whose ramp never made it."""
+    rows = [  # set 0 flickers trot -> canter -> trot -> canter going up, then comes back down
+        (0, "up", "walk", "trot", 10.0, 0.8), (0, "up", "trot", "canter", 30.0, 1.5),
+        (0, "up", "canter", "trot", 31.0, 1.52), (0, "up", "trot", "canter", 33.0, 1.6), (0, "down", "canter", "trot", 60.0, 1.2),
+        (1, "up", "walk", "canter", 12.0, 0.7), (1, "up", "canter", "trot", 14.0, 0.75),  # never trot -> canter
+        (2, "up", "trot", "gallop_transverse", 35.0, 1.7)]
+    transitions = pd.DataFrame(rows, columns=["set_id", "direction", "from", "to", "time", "speed_command"])
+    got = sa.transition_values(transitions, [0, 1, 2, 3], "transition:trot-canter")
+    np.testing.assert_array_equal(got, [1.6, np.nan, 1.7, np.nan])
+    np.testing.assert_array_equal(sa.transition_values(transitions, [0, 1, 2], "transition:walk-trot"),
+                                  [0.8, np.nan, np.nan])
+    windows = pd.DataFrame({"set_id": [0, 0, 1, 1, 2, 3]})
+    with pytest.raises(sa.SensitivityError, match="2 of 4 sets have no transition:trot-canter"):
+        sa.output_values(windows, "transition:trot-canter", 1, transitions=transitions)
+    np.testing.assert_allclose(  # pairs of consecutive sets: (1.6 + 1.9) / 2, (1.7 + 1.9) / 2
+        sa.output_values(windows, "transition:trot-canter", 2, missing=1.9, transitions=transitions), [1.75, 1.8])

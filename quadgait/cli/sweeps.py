@@ -399,9 +399,15 @@ def plot_profile(out_dir, x, by, output, gait_source) -> None:
                    "morris: Morris screening (N trajectories of D + 1 points), cheaper.")
 @click.option("--samples", type=int, default=64, show_default=True,
               help="N: base samples (sobol: a power of 2) or trajectories (morris).")
-@click.option("--output", "outputs", multiple=True, metavar="COLUMN|family:NAME",
-              help="What to attribute: a column of the table (speed_mps, cot, froude, ...) or family:NAME, the "
-                   "share of a point's starts in that gait family. Repeatable [speed_mps].")
+@click.option("--output", "outputs", multiple=True, metavar="COLUMN|family:NAME|transition:NAME",
+              help="What to attribute: a column of the table (speed_mps, cot, froude, ...), family:NAME, the "
+                   "share of a point's starts in that gait family, or with --ramp-speed transition:walk-trot or "
+                   "transition:trot-canter, the command where that change settles going up. Repeatable "
+                   "[speed_mps; with --ramp-speed both transitions].")
+@click.option("--ramp-speed", "ramp_speed", metavar="LO:HI", default=None,
+              help="Make every design point a speed ramp LO -> HI -> LO along the schedule (quadgait ramp's course).")
+@click.option("--ramp-time", type=float, default=40.0, show_default=True, help="With --ramp-speed: seconds each way.")
+@click.option("--hold", type=float, default=5.0, show_default=True, help="With --ramp-speed: seconds held at each end.")
 @click.option("--missing", type=float, default=None,
               help="The value a set without the output counts as (a set that fell has no speed) [refuse].")
 @click.option("--replicates", type=int, default=1, show_default=True, help="CPG starts per design point (averaged).")
@@ -420,8 +426,8 @@ def plot_profile(out_dir, x, by, output, gait_source) -> None:
 @click.option("--out", "out_dir", required=True, metavar="DIR", help="Output directory (the design's sweep).")
 @click.option("--overwrite", is_flag=True, help="Replace a different study in --out.")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
-def sensitivity(vary_texts, method, samples, outputs, missing, replicates, seed, assignments, params_file, model_file,
-                out_dir, overwrite, quiet, **options) -> None:
+def sensitivity(vary_texts, method, samples, outputs, ramp_speed, ramp_time, hold, missing, replicates, seed, assignments,
+                params_file, model_file, out_dir, overwrite, quiet, **options) -> None:
     """Global sensitivity of outputs to parameters: SALib's design run as a sweep (resumable), then Sobol' or Morris indices."""
     from quadgait.workflows import sensitivity as sa
     from quadgait.workflows import sweep as sw
@@ -431,13 +437,33 @@ def sensitivity(vary_texts, method, samples, outputs, missing, replicates, seed,
     for text in vary_texts:
         if sw.parse_axis(text).values is not None:
             raise QuadgaitError(f"--vary {text!r}: give a range lo:hi (the design picks the values)")
-    outputs = outputs or ("speed_mps",)
-    for output in outputs:  # a bad family is refused before the design runs
+    outputs = outputs or (tuple(f"transition:{n}" for n in sa.TRANSITIONS) if ramp_speed else ("speed_mps",))
+    for output in outputs:  # a bad family or transition is refused before the design runs
         sa.check_output(output)
-    spec = _sweep_spec(vary_texts, assignments, params_file, None, model_file,
-                       {**options, "sampling": method, "samples": samples, "replicates": replicates, "seed": seed})
-    table = _run_sweep_cli(spec, Path(out_dir), overwrite=overwrite, plot=False, quiet=quiet)
-    frames = [sa.analyze(table, spec, output, missing=missing) for output in outputs]
+        if output.startswith("transition:") and not ramp_speed:
+            raise QuadgaitError(f"--output {output} needs --ramp-speed LO:HI (a study of speed ramps)")
+    transitions = None
+    if ramp_speed:
+        from quadgait.workflows import ramp as rp
+
+        for key in ("duration", "window"):
+            if options.get(key) is not None:
+                raise QuadgaitError(f"--{key} does not apply to a ramp study: the ramp sets its own")
+        low, high = _pair(ramp_speed, "--ramp-speed", "LO:HI")
+        model_over, body_over = _cli_values(assignments, params_file)
+        spec = rp.ramp_spec(rp.RampSettings(speed_low=low, speed_high=high, ramp_time=ramp_time, hold=hold),
+                            axes=tuple(sw.parse_axis(t) for t in vary_texts), overrides=tuple(sorted(model_over.items())),
+                            body_overrides=tuple(sorted(body_over.items())), replicates=replicates, seed=seed,
+                            sampling=method, samples=samples, model=model_file,
+                            **{k: v for k, v in options.items() if k not in ("duration", "window") and v is not None})
+        _, table, transitions = _chunked(lambda on_start, progress: rp.run_ramp(
+            spec, Path(out_dir), overwrite=overwrite, on_start=on_start, progress=progress),
+            Path(out_dir), quiet, "ramp", "sensitivity")
+    else:
+        spec = _sweep_spec(vary_texts, assignments, params_file, None, model_file,
+                           {**options, "sampling": method, "samples": samples, "replicates": replicates, "seed": seed})
+        table = _run_sweep_cli(spec, Path(out_dir), overwrite=overwrite, plot=False, quiet=quiet)
+    frames = [sa.analyze(table, spec, output, missing=missing, transitions=transitions) for output in outputs]
     rows = []
     for frame in frames:
         click.echo(f"\n{frame.attrs['output']}: {frame.attrs['method']} over {frame.attrs['points']} design points "

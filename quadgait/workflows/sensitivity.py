@@ -11,7 +11,10 @@ total Sobol' indices (S1, ST) with their bootstrap confidence intervals
 (``SALib.analyze.sobol``), or Morris' mu* (mean absolute elementary effect, with its
 bootstrap interval) and sigma (``SALib.analyze.morris``). An output is a column of the
 sweep's table (``speed_mps``, ``cot``, ...) or ``family:<name>``, the share of a point's starts
-whose footfall gait is in that family (:func:`quadgait.analysis.naming.family`).
+whose footfall gait is in that family (:func:`quadgait.analysis.naming.family`), or, for a study
+whose sets are speed ramps (:func:`quadgait.workflows.ramp.ramp_spec`), ``transition:walk-trot`` or
+``transition:trot-canter``: the speed command where that change settles going up
+(:func:`transition_values`, the ``up_command`` of :func:`quadgait.workflows.ramp.hysteresis`).
 """
 
 from __future__ import annotations
@@ -24,11 +27,15 @@ import numpy as np
 from quadgait.errors import QuadgaitError
 from quadgait.workflows.design import DESIGN_POINTS, SweepSpec, design, salib_problem
 
-__all__ = ["SensitivityError", "METHODS", "check_output", "output_values", "analyze", "bar_chart"]
+__all__ = ["SensitivityError", "METHODS", "TRANSITIONS", "check_output", "transition_values", "output_values",
+           "analyze", "bar_chart"]
 
 METHODS = tuple(DESIGN_POINTS)  # "sobol", "morris"
 CONFIDENCE = 0.95
 RESAMPLES = 1000
+# transition:NAME outputs: the family a ramp leaves going up, and the families it may change to
+TRANSITIONS = {"walk-trot": ("walk", ("trot",)),
+               "trot-canter": ("trot", ("canter", "gallop_transverse", "gallop_rotary"))}
 
 
 class SensitivityError(QuadgaitError):
@@ -44,19 +51,40 @@ def check_output(output: str) -> None:
         known = sorted({family(g) for g in GAIT_NAMES})
         if output.split(":", 1)[1] not in known:
             raise SensitivityError(f"unknown gait family in --output {output!r}; known: {', '.join(known)}")
+    if output.startswith("transition:") and output.split(":", 1)[1] not in TRANSITIONS:
+        raise SensitivityError(f"unknown transition in --output {output!r}; known: "
+                               f"{', '.join('transition:' + n for n in TRANSITIONS)}")
 
 
-def output_values(table, output: str, replicates: int, missing: float | None = None) -> np.ndarray:
-    """The output of each design point [n points], the mean over its ``replicates`` consecutive rows.
+def transition_values(transitions, set_ids, output: str) -> np.ndarray:
+    """Per set of ``set_ids`` (in that order), the speed command where the ramp's change ``output``
+    (``transition:walk-trot`` or ``transition:trot-canter``) settles going up: the last such change on
+    the way up, where a flickering gait ends; NaN for a ramp without it. ``transitions`` is the ramp's
+    transition table (:func:`quadgait.workflows.ramp.transition_table`)."""
+    check_output(output)
+    slow, fast = TRANSITIONS[output.split(":", 1)[1]]
+    up = transitions[(transitions["direction"] == "up") & (transitions["from"] == slow) & transitions["to"].isin(fast)]
+    last = up.sort_values("time", kind="stable").groupby("set_id")["speed_command"].last()
+    return np.asarray([float(last.get(i, np.nan)) for i in set_ids], np.float64)
 
-    A row without a value (a set that fell has no speed) is refused with one line, unless
-    ``missing`` gives the value it counts as.
+
+def output_values(table, output: str, replicates: int, missing: float | None = None,
+                  transitions=None) -> np.ndarray:
+    """The output of each design point [n points], the mean over its ``replicates`` consecutive sets.
+
+    A set without a value (a set that fell has no speed, a ramp may not change) is refused with one
+    line, unless ``missing`` gives the value it counts as. A ``transition:`` output reads the ramp
+    study's ``transitions`` (one value per set; ``table`` is then its windows).
     """
     from quadgait.analysis.naming import family
 
     check_output(output)
     table = table.sort_values("set_id", kind="stable")
-    if output.startswith("family:"):
+    if output.startswith("transition:"):
+        if transitions is None:
+            raise SensitivityError(f"--output {output} needs a study of speed ramps (--ramp-speed LO:HI)")
+        values = transition_values(transitions, sorted(table["set_id"].unique()), output)
+    elif output.startswith("family:"):
         wanted = output.split(":", 1)[1]
         values = np.asarray([family(g) == wanted for g in table["gait"]], np.float64)
     elif output in table.columns:
@@ -67,23 +95,25 @@ def output_values(table, output: str, replicates: int, missing: float | None = N
     bad = ~np.isfinite(values)
     if bad.any():
         if missing is None:
-            raise SensitivityError(f"{int(bad.sum())} of {len(values)} sets have no {output} (they fell or stood); "
-                                   "give --missing VALUE to count them as that")
+            raise SensitivityError(f"{int(bad.sum())} of {len(values)} sets have no {output} (they fell or stood, "
+                                   "or their ramp never made that change); give --missing VALUE to count them as that")
         values = np.where(bad, float(missing), values)
     if len(values) % replicates:
         raise SensitivityError(f"{len(values)} rows are not whole design points of {replicates} replicates")
     return values.reshape(-1, replicates).mean(axis=1)
 
 
-def analyze(table, spec: SweepSpec, output: str, *, missing: float | None = None, seed: int | None = None):
-    """Indices of ``output`` for each axis of the sensitivity sweep ``spec`` (its finished ``table``):
-    a DataFrame with one row per axis (pandas), its columns by method (module docstring)."""
+def analyze(table, spec: SweepSpec, output: str, *, missing: float | None = None, seed: int | None = None,
+            transitions=None):
+    """Indices of ``output`` for each axis of the sensitivity sweep ``spec`` (its finished ``table``, and
+    for a ramp study its ``transitions``): a DataFrame with one row per axis (pandas), its columns by
+    method (module docstring)."""
     import pandas as pd
 
     if spec.sampling not in METHODS:
         raise SensitivityError(f"a sensitivity study needs --sampling {' or '.join(METHODS)}, got {spec.sampling!r}")
     problem = salib_problem(spec)
-    y = output_values(table, output, spec.replicates, missing)
+    y = output_values(table, output, spec.replicates, missing, transitions)
     expected = int(spec.samples) * DESIGN_POINTS[spec.sampling](len(spec.axes))
     if len(y) != expected:
         raise SensitivityError(f"the table holds {len(y)} design points, the design {expected}: is the sweep finished?")
