@@ -257,3 +257,13 @@ def test_mjx_runs_a_profile_in_its_fused_step(monkeypatch, batch4):
         np.testing.assert_array_equal(r.recording.trunk_pos[i], batch4.recording.trunk_pos[i])
         np.testing.assert_array_equal(r.recording.contact[i], batch4.recording.contact[i])
     assert not np.array_equal(r.recording.trunk_pos[2], batch4.recording.trunk_pos[2])
+
+
+def test_a_ramps_progress_counts_ramps_not_windows(tmp_path):
+    """run_ramp's progress advances by the sets (ramps) each chunk finished, though a chunk's table
+    holds a row per analysis window: the bar ends at the number of ramps, not past it."""
+    spec = rp.ramp_spec(rp.RampSettings(speed_low=0.3, speed_high=0.5, ramp_time=2.0, hold=0.5), replicates=3,
+                        engine="mujoco", chunk=2)
+    calls: list[int] = []
+    _, windows, _ = rp.run_ramp(spec, tmp_path / "r", progress=calls.append)
+    assert windows["set_id"].nunique() == 3 and len(windows) > 3 and calls == [2, 1]

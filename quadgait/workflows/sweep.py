@@ -499,9 +499,10 @@ def run_sweep(
             mine.discard(k)
             env_steps += int(table.attrs.get("env_steps", 0))
             walls.append(float(table.attrs.get("wall_s", math.nan)))
-            sets_run += sizes.pop(k)
+            finished = sizes.pop(k)  # sets, not rows: a ramp's chunk has a row per analysis window
+            sets_run += finished
             if progress:
-                progress(len(table))
+                progress(finished)
     finally:
         getattr(chunks, "close", lambda: None)()  # lets a cluster map stop submitting at once
         for k in mine:  # claimed here but not finished (an error or an interrupt): free them for a rerun
