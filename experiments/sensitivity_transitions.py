@@ -1,0 +1,63 @@
+"""Which parameters decide where the bundled body's transitions fall along a speed ramp (issue 26.3).
+
+A Morris screen (``quadgait sensitivity --method morris --ramp-speed``): every design point one speed
+ramp 0.3 -> 1.9 -> 0.3 m/s along the bundled schedule (40 s each way, 5 s holds, MuJoCo C, one random
+CPG start), the outputs the commands where walk -> trot and trot -> canter settle going up. A ramp
+without the change counts as the end of the range it did not reach (walk -> trot: 0.3 m/s, it never
+walked; trot -> canter: 1.9 m/s, it never cantered), and the script says how many did so.
+
+Writes ``docs/sensitivity/transitions.csv`` and ``docs/sensitivity/transitions.png`` and prints the
+tables; the same as ``quadgait sensitivity`` with the settings below (docs/sensitivity.md).
+
+Usage: python experiments/sensitivity_transitions.py [--out runs/sens_ramp] [--samples 8]
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from quadgait.workflows import ramp as rp
+from quadgait.workflows import sensitivity as sa
+from quadgait.workflows import sweep as sw
+
+DOCS = Path(__file__).resolve().parents[1] / "docs" / "sensitivity"
+VARY = ("k2=0.12:0.34", "k1=2:4", "T_a=0.4:0.8", "b=2.5:3.5", "trunk_mass=0.6:1.2", "shank_mass=0.22:0.42",
+        "hip_x=0.16:0.22", "thigh_length=0.075:0.105", "contact_timeconst=0.03:0.055", "pitch_inertia_ratio=0.7:1.5")
+LOW, HIGH, RAMP_TIME, HOLD = 0.3, 1.9, 40.0, 5.0
+MISSING = {"transition:walk-trot": LOW, "transition:trot-canter": HIGH}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default="runs/sens_ramp")
+    ap.add_argument("--samples", type=int, default=8)
+    args = ap.parse_args()
+    spec = rp.ramp_spec(rp.RampSettings(speed_low=LOW, speed_high=HIGH, ramp_time=RAMP_TIME, hold=HOLD),
+                        axes=tuple(sw.parse_axis(t) for t in VARY), sampling="morris", samples=args.samples,
+                        engine="mujoco")
+    report, windows, transitions = rp.run_ramp(spec, args.out)
+    print(f"{sw.n_sets(spec)} ramps of {spec.duration:g} s ({report.sets_run} run now, {report.chunks_skipped} chunks resumed)")
+    ids = sorted(windows["set_id"].unique())
+    fell = int(windows.groupby("set_id")["leg_reached"].first().ne("complete").sum())
+    frames, rows = [], []
+    for output, missing in MISSING.items():
+        values = sa.transition_values(transitions, ids, output)
+        print(f"{output}: {int(np.isnan(values).sum())} of {len(values)} ramps without it (counted as {missing:g} m/s); "
+              f"median of the others {np.nanmedian(values):.2f} m/s; {fell} ramps fell")
+        frame = sa.analyze(windows, spec, output, missing=missing, transitions=transitions)
+        print(frame.round(3).to_string())
+        frames.append(frame)
+        rows.append(frame.reset_index().assign(output=output, missing_value=missing,
+                                               without=int(np.isnan(values).sum()), ramps=len(values), fell=fell))
+    DOCS.mkdir(parents=True, exist_ok=True)
+    pd.concat(rows, ignore_index=True).to_csv(DOCS / "transitions.csv", index=False, float_format="%.4g")
+    sa.bar_chart(frames, DOCS / "transitions.png")
+    print(f"wrote {DOCS / 'transitions.csv'} and {DOCS / 'transitions.png'}")
+
+
+if __name__ == "__main__":
+    main()
