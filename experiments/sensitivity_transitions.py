@@ -10,6 +10,7 @@ Writes ``docs/sensitivity/transitions.csv`` and ``docs/sensitivity/transitions.p
 tables; the same as ``quadgait sensitivity`` with the settings below (docs/sensitivity.md).
 
 Usage: python experiments/sensitivity_transitions.py [--out runs/sens_ramp] [--samples 8]
+       python experiments/sensitivity_transitions.py --narrow --samples 20 --chunk 110 --out runs/sens_narrow
 """
 
 from __future__ import annotations
@@ -27,6 +28,10 @@ from quadgait.workflows import sweep as sw
 DOCS = Path(__file__).resolve().parents[1] / "docs" / "sensitivity"
 VARY = ("k2=0.12:0.34", "k1=2:4", "T_a=0.4:0.8", "b=2.5:3.5", "trunk_mass=0.6:1.2", "shank_mass=0.22:0.42",
         "hip_x=0.16:0.22", "thigh_length=0.075:0.105", "contact_timeconst=0.03:0.055", "pitch_inertia_ratio=0.7:1.5")
+# --narrow: about +/-10 % around the bundled body and Table 1, so that more ramps make both changes
+NARROW = ("k2=0.2:0.26", "k1=2.7:3.3", "T_a=0.54:0.66", "b=2.7:3.3", "trunk_mass=0.78:0.95", "shank_mass=0.29:0.35",
+          "hip_x=0.172:0.21", "thigh_length=0.081:0.099", "contact_timeconst=0.039:0.048",
+          "pitch_inertia_ratio=0.99:1.21")
 LOW, HIGH, RAMP_TIME, HOLD = 0.3, 1.9, 40.0, 5.0
 MISSING = {"transition:walk-trot": LOW, "transition:trot-canter": HIGH}
 
@@ -35,10 +40,12 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="runs/sens_ramp")
     ap.add_argument("--samples", type=int, default=8)
+    ap.add_argument("--narrow", action="store_true", help="The ranges of NARROW (about +/-10 %%).")
+    ap.add_argument("--chunk", type=int, default=None, help="Ramps per chunk [the ramps' default, 8].")
     args = ap.parse_args()
     spec = rp.ramp_spec(rp.RampSettings(speed_low=LOW, speed_high=HIGH, ramp_time=RAMP_TIME, hold=HOLD),
-                        axes=tuple(sw.parse_axis(t) for t in VARY), sampling="morris", samples=args.samples,
-                        engine="mujoco")
+                        axes=tuple(sw.parse_axis(t) for t in (NARROW if args.narrow else VARY)), sampling="morris",
+                        samples=args.samples, engine="mujoco", chunk=args.chunk)
     report, windows, transitions = rp.run_ramp(spec, args.out)
     print(f"{sw.n_sets(spec)} ramps of {spec.duration:g} s ({report.sets_run} run now, {report.chunks_skipped} chunks resumed)")
     ids = sorted(windows["set_id"].unique())
@@ -54,9 +61,10 @@ def main() -> None:
         rows.append(frame.reset_index().assign(output=output, missing_value=missing,
                                                without=int(np.isnan(values).sum()), ramps=len(values), fell=fell))
     DOCS.mkdir(parents=True, exist_ok=True)
-    pd.concat(rows, ignore_index=True).to_csv(DOCS / "transitions.csv", index=False, float_format="%.4g")
-    sa.bar_chart(frames, DOCS / "transitions.png")
-    print(f"wrote {DOCS / 'transitions.csv'} and {DOCS / 'transitions.png'}")
+    name = "transitions_narrow" if args.narrow else "transitions"
+    pd.concat(rows, ignore_index=True).to_csv(DOCS / f"{name}.csv", index=False, float_format="%.4g")
+    sa.bar_chart(frames, DOCS / f"{name}.png")
+    print(f"wrote {DOCS / (name + '.csv')} and {DOCS / (name + '.png')}")
 
 
 if __name__ == "__main__":
