@@ -2,9 +2,10 @@
 
 A Morris screen (``quadgait sensitivity --method morris --ramp-speed``): every design point one speed
 ramp 0.3 -> 1.9 -> 0.3 m/s along the bundled schedule (40 s each way, 5 s holds, MuJoCo C, one random
-CPG start), the outputs the commands where walk -> trot and trot -> canter settle going up. A ramp
-without the change counts as the end of the range it did not reach (walk -> trot: 0.3 m/s, it never
-walked; trot -> canter: 1.9 m/s, it never cantered), and the script says how many did so.
+CPG start), the outputs the commands where walk -> trot and trot -> canter settle going up, and where the
+walk ends going up (walk-end: also when a band of footfall canters follows it). A ramp without the
+change counts as the end of the range it did not reach (the walk's: 0.3 m/s; trot -> canter: 1.9 m/s,
+it never cantered), and the script says how many did so.
 
 Writes ``docs/sensitivity/transitions.csv`` and ``docs/sensitivity/transitions.png`` and prints the
 tables; the same as ``quadgait sensitivity`` with the settings below (docs/sensitivity.md).
@@ -33,7 +34,7 @@ NARROW = ("k2=0.2:0.26", "k1=2.7:3.3", "T_a=0.54:0.66", "b=2.7:3.3", "trunk_mass
           "hip_x=0.172:0.21", "thigh_length=0.081:0.099", "contact_timeconst=0.039:0.048",
           "pitch_inertia_ratio=0.99:1.21")
 LOW, HIGH, RAMP_TIME, HOLD = 0.3, 1.9, 40.0, 5.0
-MISSING = {"transition:walk-trot": LOW, "transition:trot-canter": HIGH}
+MISSING = {"transition:walk-trot": LOW, "transition:walk-end": LOW, "transition:trot-canter": HIGH}
 
 
 def main() -> None:

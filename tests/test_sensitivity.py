@@ -96,6 +96,8 @@ def test_a_transition_output_is_where_the_ramp_settles_going_up():
     np.testing.assert_array_equal(got, [1.6, np.nan, 1.7, np.nan])
     np.testing.assert_array_equal(sa.transition_values(transitions, [0, 1, 2], "transition:walk-trot"),
                                   [0.8, np.nan, np.nan])
+    np.testing.assert_array_equal(sa.transition_values(transitions, [0, 1, 2], "transition:walk-end"),
+                                  [0.8, 0.7, np.nan])  # set 1's walk gives way to a canter band
     windows = pd.DataFrame({"set_id": [0, 0, 1, 1, 2, 3]})
     with pytest.raises(sa.SensitivityError, match="2 of 4 sets have no transition:trot-canter"):
         sa.output_values(windows, "transition:trot-canter", 1, transitions=transitions)

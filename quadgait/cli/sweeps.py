@@ -401,9 +401,10 @@ def plot_profile(out_dir, x, by, output, gait_source) -> None:
               help="N: base samples (sobol: a power of 2) or trajectories (morris).")
 @click.option("--output", "outputs", multiple=True, metavar="COLUMN|family:NAME|transition:NAME",
               help="What to attribute: a column of the table (speed_mps, cot, froude, ...), family:NAME, the "
-                   "share of a point's starts in that gait family, or with --ramp-speed transition:walk-trot or "
-                   "transition:trot-canter, the command where that change settles going up. Repeatable "
-                   "[speed_mps; with --ramp-speed both transitions].")
+                   "share of a point's starts in that gait family, or with --ramp-speed transition:walk-trot, "
+                   "transition:trot-canter or transition:walk-end, the command where that change settles "
+                   "going up. Repeatable "
+                   "[speed_mps; with --ramp-speed all three transitions].")
 @click.option("--ramp-speed", "ramp_speed", metavar="LO:HI", default=None,
               help="Make every design point a speed ramp LO -> HI -> LO along the schedule (quadgait ramp's course).")
 @click.option("--ramp-time", type=float, default=40.0, show_default=True, help="With --ramp-speed: seconds each way.")

@@ -13,7 +13,8 @@ bootstrap interval) and sigma (``SALib.analyze.morris``). An output is a column 
 sweep's table (``speed_mps``, ``cot``, ...) or ``family:<name>``, the share of a point's starts
 whose footfall gait is in that family (:func:`quadgait.analysis.naming.family`), or, for a study
 whose sets are speed ramps (:func:`quadgait.workflows.ramp.ramp_spec`), ``transition:walk-trot`` or
-``transition:trot-canter``: the speed command where that change settles going up
+``transition:trot-canter``: the speed command where that change settles going up (``transition:walk-end``:
+where the walk ends going up, whatever follows it)
 (:func:`transition_values`, the ``up_command`` of :func:`quadgait.workflows.ramp.hysteresis`).
 """
 
@@ -33,8 +34,10 @@ __all__ = ["SensitivityError", "METHODS", "TRANSITIONS", "check_output", "transi
 METHODS = tuple(DESIGN_POINTS)  # "sobol", "morris"
 CONFIDENCE = 0.95
 RESAMPLES = 1000
-# transition:NAME outputs: the family a ramp leaves going up, and the families it may change to
+# transition:NAME outputs: the family a ramp leaves going up, and the families it may change to (None: any;
+# walk-end reads a walk that gives way to a band of footfall canters before the trot too)
 TRANSITIONS = {"walk-trot": ("walk", ("trot",)),
+               "walk-end": ("walk", None),
                "trot-canter": ("trot", ("canter", "gallop_transverse", "gallop_rotary"))}
 
 
@@ -63,7 +66,9 @@ def transition_values(transitions, set_ids, output: str) -> np.ndarray:
     transition table (:func:`quadgait.workflows.ramp.transition_table`)."""
     check_output(output)
     slow, fast = TRANSITIONS[output.split(":", 1)[1]]
-    up = transitions[(transitions["direction"] == "up") & (transitions["from"] == slow) & transitions["to"].isin(fast)]
+    up = transitions[(transitions["direction"] == "up") & (transitions["from"] == slow)]
+    if fast is not None:
+        up = up[up["to"].isin(fast)]
     last = up.sort_values("time", kind="stable").groupby("set_id")["speed_command"].last()
     return np.asarray([float(last.get(i, np.nan)) for i in set_ids], np.float64)
 
