@@ -125,7 +125,6 @@ def ramp(speed_text, ramp_time, hold, profile_text, param_ramps, axis_texts, ass
     from quadgait.analysis import windows as win
     from quadgait.model.params import resolve_name
     from quadgait.workflows import ramp as rp
-    from quadgait.workflows import sweep as sw
 
     knots: tuple[tuple[float, float], ...] = ()
     if profile_text:
@@ -149,25 +148,41 @@ def ramp(speed_text, ramp_time, hold, profile_text, param_ramps, axis_texts, ass
         window=win.WINDOW_S if window_length is None else window_length, hop=win.HOP_S if hop is None else hop,
         persist=win.PERSIST if persist is None else persist,
     )
+    spec = _ramp_spec(settings, axis_texts, assignments, params_file, replicates=replicates, seed=seed, start=start,
+                      load_signal=load_signal, swing_rule=swing_rule, engine=engine, schedule=schedule,
+                      model=model_file, chunk=chunk)
+    _run_ramp_cli(spec, Path(out_dir), overwrite=overwrite, plot=not no_plot, quiet=quiet, as_json=as_json)
+
+
+def _ramp_spec(settings, axis_texts, assignments, params_file, **run):
+    """The ramp sweep of ``settings`` (:class:`quadgait.workflows.ramp.RampSettings`) with the command line's
+    axes and fixed values (``--set``, ``--params``); ``run``: the other SweepSpec fields (replicates, seed,
+    engine, sampling, ...)."""
+    from quadgait.workflows import ramp as rp
+    from quadgait.workflows import sweep as sw
+
     model_over, body_over = _cli_values(assignments, params_file)
-    fixed_ramped = sorted(set(model_over) & {r[0] for r in ramps})
+    fixed_ramped = sorted(set(model_over) & {r[0] for r in settings.param_ramps})
     if fixed_ramped:
         raise QuadgaitError(f"{fixed_ramped[0]} is ramped by --ramp; do not also --set it")
-    spec = rp.ramp_spec(
-        settings, axes=tuple(sw.parse_axis(t) for t in axis_texts), overrides=tuple(sorted(model_over.items())),
-        body_overrides=tuple(sorted(body_over.items())), replicates=replicates, seed=seed, start=start,
-        load_signal=load_signal, swing_rule=swing_rule, engine=engine, schedule=schedule, model=model_file,
-        chunk=chunk,
-    )
-    _run_ramp_cli(spec, Path(out_dir), overwrite=overwrite, plot=not no_plot, quiet=quiet, as_json=as_json)
+    return rp.ramp_spec(settings, axes=tuple(sw.parse_axis(t) for t in axis_texts),
+                        overrides=tuple(sorted(model_over.items())), body_overrides=tuple(sorted(body_over.items())),
+                        **run)
+
+
+def _run_ramps(spec, out: Path, *, overwrite: bool, quiet: bool, desc: str = "ramp"):
+    """Run (or resume) a ramp sweep with a progress bar: ``(report, windows, transitions)``."""
+    from quadgait.workflows import ramp as rp
+
+    return _chunked(lambda on_start, progress: rp.run_ramp(
+        spec, out, overwrite=overwrite, on_start=on_start, progress=progress), out, quiet, "ramp", desc)
 
 
 def _run_ramp_cli(spec, out: Path, *, overwrite: bool, plot: bool, quiet: bool, as_json: bool) -> None:
     """Run a ramp sweep with a progress bar; print its transitions and the hysteresis."""
     from quadgait.workflows import ramp as rp
 
-    report, windows, table = _chunked(lambda on_start, progress: rp.run_ramp(
-        spec, out, overwrite=overwrite, on_start=on_start, progress=progress), out, quiet, "ramp", "ramp")
+    report, windows, table = _run_ramps(spec, out, overwrite=overwrite, quiet=quiet)
     if plot:
         from quadgait.viz.plot import ramp_ribbons
 
@@ -403,8 +418,7 @@ def plot_profile(out_dir, x, by, output, gait_source) -> None:
               help="What to attribute: a column of the table (speed_mps, cot, froude, ...), family:NAME, the "
                    "share of a point's starts in that gait family, or with --ramp-speed transition:walk-trot, "
                    "transition:trot-canter or transition:walk-end, the command where that change settles "
-                   "going up. Repeatable "
-                   "[speed_mps; with --ramp-speed all three transitions].")
+                   "going up. Repeatable [speed_mps; with --ramp-speed all three transitions].")
 @click.option("--ramp-speed", "ramp_speed", metavar="LO:HI", default=None,
               help="Make every design point a speed ramp LO -> HI -> LO along the schedule (quadgait ramp's course).")
 @click.option("--ramp-time", type=float, default=40.0, show_default=True, help="With --ramp-speed: seconds each way.")
@@ -451,15 +465,11 @@ def sensitivity(vary_texts, method, samples, outputs, ramp_speed, ramp_time, hol
             if options.get(key) is not None:
                 raise QuadgaitError(f"--{key} does not apply to a ramp study: the ramp sets its own")
         low, high = _pair(ramp_speed, "--ramp-speed", "LO:HI")
-        model_over, body_over = _cli_values(assignments, params_file)
-        spec = rp.ramp_spec(rp.RampSettings(speed_low=low, speed_high=high, ramp_time=ramp_time, hold=hold),
-                            axes=tuple(sw.parse_axis(t) for t in vary_texts), overrides=tuple(sorted(model_over.items())),
-                            body_overrides=tuple(sorted(body_over.items())), replicates=replicates, seed=seed,
-                            sampling=method, samples=samples, model=model_file,
-                            **{k: v for k, v in options.items() if k not in ("duration", "window") and v is not None})
-        _, table, transitions = _chunked(lambda on_start, progress: rp.run_ramp(
-            spec, Path(out_dir), overwrite=overwrite, on_start=on_start, progress=progress),
-            Path(out_dir), quiet, "ramp", "sensitivity")
+        spec = _ramp_spec(rp.RampSettings(speed_low=low, speed_high=high, ramp_time=ramp_time, hold=hold), vary_texts,
+                          assignments, params_file, replicates=replicates, seed=seed, sampling=method,
+                          samples=samples, model=model_file,
+                          **{k: v for k, v in options.items() if k not in ("duration", "window") and v is not None})
+        _, table, transitions = _run_ramps(spec, Path(out_dir), overwrite=overwrite, quiet=quiet, desc="sensitivity")
     else:
         spec = _sweep_spec(vary_texts, assignments, params_file, None, model_file,
                            {**options, "sampling": method, "samples": samples, "replicates": replicates, "seed": seed})
