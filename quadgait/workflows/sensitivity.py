@@ -12,10 +12,10 @@ total Sobol' indices (S1, ST) with their bootstrap confidence intervals
 bootstrap interval) and sigma (``SALib.analyze.morris``). An output is a column of the
 sweep's table (``speed_mps``, ``cot``, ...) or ``family:<name>``, the share of a point's starts
 whose footfall gait is in that family (:func:`quadgait.analysis.naming.family`), or, for a study
-whose sets are speed ramps (:func:`quadgait.workflows.ramp.ramp_spec`), ``transition:walk-trot`` or
-``transition:trot-canter``: the speed command where that change settles going up (``transition:walk-end``:
-where the walk ends going up, whatever follows it)
-(:func:`transition_values`, the ``up_command`` of :func:`quadgait.workflows.ramp.hysteresis`).
+whose sets are speed ramps (:func:`quadgait.workflows.ramp.ramp_spec`), ``transition:NAME`` of
+:data:`TRANSITIONS`: the speed command where that change settles going up (:func:`transition_values`,
+as the ``up_command`` of :func:`quadgait.workflows.ramp.hysteresis`); ``walk-end`` is where the walk
+ends going up, whatever follows it.
 """
 
 from __future__ import annotations
@@ -46,8 +46,8 @@ class SensitivityError(QuadgaitError):
 
 
 def check_output(output: str) -> None:
-    """Refuse a ``family:NAME`` output whose NAME is no gait family, before anything runs (a column
-    name is checked against the table, once it exists)."""
+    """Refuse a ``family:NAME`` output whose NAME is no gait family, or a ``transition:NAME`` not in
+    :data:`TRANSITIONS`, before anything runs (a column name is checked against the table, once it exists)."""
     from quadgait.analysis.naming import GAIT_NAMES, family
 
     if output.startswith("family:"):
@@ -61,7 +61,7 @@ def check_output(output: str) -> None:
 
 def transition_values(transitions, set_ids, output: str) -> np.ndarray:
     """Per set of ``set_ids`` (in that order), the speed command where the ramp's change ``output``
-    (``transition:walk-trot`` or ``transition:trot-canter``) settles going up: the last such change on
+    (``transition:NAME`` of :data:`TRANSITIONS`) settles going up: the last such change on
     the way up, where a flickering gait ends; NaN for a ramp without it. ``transitions`` is the ramp's
     transition table (:func:`quadgait.workflows.ramp.transition_table`)."""
     check_output(output)
