@@ -26,12 +26,12 @@ from quadgait.explorer import commands as XC
 from quadgait.explorer import data as XD
 from quadgait.explorer import page as XP
 from quadgait.explorer import sim as XS
+from quadgait.inputs.schedule import load_schedule
 
 # 2 x 2 sets of 3 s (the last 1.5 s analysed) on MuJoCo C: one falls, two trot, and one canters (right lead)
 # with its feet while its CPG trots: each kind of cell and mark the map draws. On the walk-trot body (the
 # bundled body before 0.6), set value by value, so that the page's test does not follow the bundled body.
-WALKTROT = ["trunk_mass=1.763", "thigh_mass=0.1834", "shank_mass=0.2016", "hip_x=0.1854", "thigh_length=0.09",
-            "contact_timeconst=0.0214", "contact_dampratio=1.595", "fore_mass_fraction=0.5", "pitch_inertia_ratio=1.0"]
+WALKTROT = [f"{name}={value!r}" for name, value in sorted(load_schedule("speed_schedule_walktrot.toml").body.items())]
 SWEEP_ARGS = ["--axis", "k2=0,0.08", "--axis", "theta_d_st=-0.7,-0.5", "--duration", "3", "--window", "1.5",
               "--engine", "mujoco", "--no-plot", "--quiet", *[a for v in WALKTROT for a in ("--set", v)]]
 GAIT_RGB = {"trot": (0x2C, 0xA0, 0x2C), "canter_right": (0xC5, 0xB0, 0xD5), "fell": (0x9E, 0x9E, 0x9E)}
