@@ -20,6 +20,8 @@ __all__ = [
     "CAMERA_NAMES",
     "CPG_STARTS",
     "ENGINES",
+    "KERNELS",
+    "WORKER_KINDS",
     "GAIT_SOURCES",
     "LEGS",
     "LOAD_SIGNALS",
@@ -65,3 +67,8 @@ SAMPLINGS = ("grid", "random", "lhs", "sobol", "morris")
 SEARCH_METHODS = ("cma", "openai-es")  # = quadgait.workflows.search.METHODS
 SEARCH_AGGREGATES = ("worst", "mean")  # SearchSpec.aggregate
 CAMERA_NAMES = ("track", "side", "back")  # = tuple(quadgait.viz.render.CAMERAS)
+
+# How a MuJoCo C batch runs (quadgait.execution): parts in threads of this process or in worker processes,
+# and the step between physics calls as the numba kernel generated from the controller or in NumPy.
+WORKER_KINDS = ("thread", "process")
+KERNELS = ("compiled", "numpy")

@@ -178,6 +178,44 @@ def test_a_sweep_through_ray_gives_the_same_table(cluster, reference, tmp_path):
     assert not ray.is_initialized()  # the driver disconnected at the end
 
 
+def _no_walls(table):
+    return table.drop(columns=[c for c in table.columns if c in ("wall_s",)])
+
+
+@pytest.mark.slow
+def test_a_search_an_atlas_and_a_ramp_through_ray_equal_local_runs(cluster, tmp_path):
+    """Each generation's candidates (and a ramp's chunks) as Ray tasks, one connection for the whole run."""
+    from quadgait.workflows import atlas as A
+    from quadgait.workflows import ramp as rp
+    from quadgait.workflows import search as se
+    from quadgait.workflows.distributed import ray_session
+
+    vary = (se.parse_vary("k2=0:0.2"), se.parse_vary("s=1:3"))
+    search = se.SearchSpec(vary=vary, generations=2, population=4, seeds=1, duration=1.0, window=0.5,
+                           engine="mujoco", target=1.0, holdout=2)
+    atlas = A.AtlasSpec(vary=vary[:1], generations=2, emitters=1, batch=2, seeds=2, duration=1.0, window=0.5,
+                        engine="mujoco")
+    ramp = rp.ramp_spec(rp.RampSettings(speed_low=0.3, speed_high=0.6, ramp_time=1.5, hold=0.5, window=1.0),
+                        axes=(sw.parse_axis("k2=0,0.1"),), engine="mujoco", chunk=1)
+    local = {"search": se.run_search(search, tmp_path / "search-local"), "atlas": A.run_atlas(atlas, tmp_path / "atlas-local")}
+    rp.run_ramp(ramp, tmp_path / "ramp-local")
+    with ray_session(cluster.address) as map_chunks:
+        remote = {"search": se.run_search(search, tmp_path / "search-ray", map_chunks=map_chunks),
+                  "atlas": A.run_atlas(atlas, tmp_path / "atlas-ray", map_chunks=map_chunks)}
+        report = rp.run_ramp(ramp, tmp_path / "ramp-ray", map_chunks=map_chunks)[0]
+    assert not ray.is_initialized()  # the session disconnected at the end
+    assert report.chunks_run == 2
+    assert remote["search"].best == local["search"].best and remote["search"].holdout_score == local["search"].holdout_score
+    pd.testing.assert_frame_equal(se.read_history(tmp_path / "search-ray"), se.read_history(tmp_path / "search-local"))
+    assert (tmp_path / "search-ray" / "best.toml").read_text().split("[meta]")[0] == \
+        (tmp_path / "search-local" / "best.toml").read_text().split("[meta]")[0]
+    assert remote["atlas"].cells_filled == local["atlas"].cells_filled > 0
+    pd.testing.assert_frame_equal(_no_walls(A.read_elites(tmp_path / "atlas-ray")),
+                                  _no_walls(A.read_elites(tmp_path / "atlas-local")))
+    pd.testing.assert_frame_equal(_no_walls(sw.read_sweep(tmp_path / "ramp-ray")),
+                                  _no_walls(sw.read_sweep(tmp_path / "ramp-local")))
+
+
 @contextlib.contextmanager
 def _killing_a_worker(cluster, out: Path | None = None):
     """While inside: SIGKILL the first worker seen running a chunk, half a second into that chunk.

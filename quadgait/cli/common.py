@@ -3,6 +3,8 @@ merging of fixed values, progress bars, and the checks of a file to write."""
 
 from __future__ import annotations
 
+import contextlib
+import functools
 import sys
 from pathlib import Path
 from typing import Any
@@ -255,6 +257,48 @@ class _LineProgress:
 # The searched parameters of ``search`` and ``atlas``.
 vary_option = click.option("--vary", "vary_texts", multiple=True, metavar="NAME=LO:HI",
                            help="A searched parameter (model or body) with its bounds. Repeatable.")
+
+
+def parallel_options(ray: bool = False):
+    """``--workers N`` and ``--worker-kind`` (every verb that simulates) and, with ``ray``, ``--ray ADDRESS``
+    (the verbs that run chunks): the one execution layer of the command line.
+
+    The command runs under :func:`quadgait.execution.using` with the workers asked for; with ``ray`` it
+    receives ``map_chunks``: None (here) or a Ray session's (:func:`quadgait.workflows.distributed.ray_session`,
+    connected once for the whole command). Neither changes a number.
+    """
+    options = [
+        click.option("--workers", type=click.IntRange(min=1), default=None,
+                     help="MuJoCo C engine: parallel parts of each batch [the usable cores]."),
+        click.option("--worker-kind", type=click.Choice(_choices.WORKER_KINDS), default="thread", show_default=True,
+                     help="MuJoCo C engine: run the parts in threads, or in worker processes (each its own "
+                          "interpreter: for many cores, docs/performance.md)."),
+    ]
+    if ray:
+        options.append(click.option(
+            "--ray", "ray_address", metavar="ADDRESS", default=None,
+            help="Run the chunks as Ray tasks: 'local' starts Ray here, else a cluster address ('auto', host:port)."))
+
+    def apply(command):
+        @functools.wraps(command)
+        def wrapped(*args, workers, worker_kind, ray_address=None, **kwargs):
+            from quadgait.execution import Execution, using
+
+            with contextlib.ExitStack() as stack:
+                stack.enter_context(using(Execution(workers=workers, kind=worker_kind)))
+                if ray:
+                    kwargs["map_chunks"] = None
+                    if ray_address is not None:
+                        from quadgait.workflows.distributed import ray_session
+
+                        kwargs["map_chunks"] = stack.enter_context(ray_session(ray_address))
+                return command(*args, **kwargs)
+
+        for option in reversed(options):
+            wrapped = option(wrapped)
+        return wrapped
+
+    return apply
 
 
 def _run_options(what: str):

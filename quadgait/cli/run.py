@@ -28,6 +28,7 @@ from quadgait.cli.common import (
     _schedule_params,
     _stack,
     cli,
+    parallel_options,
 )
 from quadgait.config import DEFAULTS
 from quadgait.errors import QuadgaitError
@@ -36,6 +37,7 @@ __all__ = ["run", "render", "bench"]
 
 
 @cli.command()
+@parallel_options()
 @click.option("--set", "assignments", multiple=True, metavar="NAME=VALUE",
               help="Override a parameter (readable name or paper symbol), e.g. --set k2=0.05. Repeatable.")
 @click.option("--params", "params_file", metavar="FILE.toml", help="Parameter file ([params] and [body] tables).")
@@ -122,6 +124,7 @@ def bench(as_json, quick, engines) -> None:
 
 
 @cli.command()
+@parallel_options()
 @click.argument("video", metavar="VIDEO.mp4|VIDEO.gif")
 @click.option("--set", "assignments", multiple=True, metavar="NAME=VALUE", help="Override a parameter. Repeatable.")
 @click.option("--params", "params_file", metavar="FILE.toml", help="Parameter file.")

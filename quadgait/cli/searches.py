@@ -21,12 +21,14 @@ from quadgait.cli.common import (
     _fixed_values,
     _run_options,
     cli,
+    parallel_options,
     vary_option,
 )
 from quadgait.errors import QuadgaitError
 
 
 @cli.command()
+@parallel_options()
 @click.option("--schedule", "schedule_file", metavar="FILE.toml", default=None,
               help="Speed schedule (and its [body]) to check [the bundled speed_schedule.toml].")
 @click.option("--set", "assignments", multiple=True, metavar="NAME=VALUE",
@@ -117,7 +119,8 @@ def _run_searchlike(kind: str, make_spec, run, postfix, own: dict[str, Any], sha
     ).validate()
     enable_compilation_cache()
     report = _by_generation(
-        lambda on_generation: run(spec, Path(s["out_dir"]), overwrite=s["overwrite"], on_generation=on_generation),
+        lambda on_generation: run(spec, Path(s["out_dir"]), overwrite=s["overwrite"], on_generation=on_generation,
+                                  map_chunks=s.get("map_chunks")),
         s["generations"], kind, s["quiet"], postfix, s["out_dir"])
     return spec, report
 
@@ -144,6 +147,7 @@ def _by_generation(run, total: int, desc: str, quiet: bool, postfix, out_dir):
 
 
 @cli.command()
+@parallel_options(ray=True)
 @vary_option
 @click.option("--objective", default="speed", show_default=True,
               help="What to minimise: speed, gait, pattern, cot, max_speed, regular, or a sum such as "
@@ -182,6 +186,7 @@ def search(aggregate, population, method, learning_rate, holdout, **shared) -> N
 
 
 @cli.command()
+@parallel_options(ray=True)
 @vary_option
 @click.option("--objective", default="regular", show_default=True,
               help="What makes a cell's elite (lower is better, as in search): regular, pattern, or a sum such as "

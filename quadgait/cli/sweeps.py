@@ -26,6 +26,7 @@ from quadgait.cli.common import (
     _float,
     _pair,
     cli,
+    parallel_options,
     vary_option,
 )
 from quadgait.config import DEFAULTS
@@ -33,6 +34,7 @@ from quadgait.errors import QuadgaitError
 
 
 @cli.command()
+@parallel_options(ray=True)
 @click.option("--axis", "axis_texts", multiple=True, metavar="NAME=LO:HI:N|V1,V2,...",
               help="A swept parameter (model or body), e.g. --axis k2=0:0.12:13 or --axis s=1.4,1.6. Repeatable.")
 @click.option("--set", "assignments", multiple=True, metavar="NAME=VALUE", help="A fixed override. Repeatable.")
@@ -55,8 +57,6 @@ from quadgait.errors import QuadgaitError
 @click.option("--model", "model_file", metavar="FILE.xml", help="MJCF model [bundled].")
 @click.option("--schedule", metavar="FILE.toml", help="Speed schedule for a speed axis [the bundled speed_schedule.toml].")
 @click.option("--overwrite", is_flag=True, help="Replace a different sweep in --out.")
-@click.option("--ray", "ray_address", metavar="ADDRESS", default=None,
-              help="Run the chunks as Ray tasks: 'local' starts Ray here, else a cluster address ('auto', host:port).")
 @click.option("--no-plot", is_flag=True, help="Do not write the heatmap / profile at the end.")
 @click.option("--objective", default=None,
               help="Also rank the sets by a search objective (lower is better), e.g. pattern:canter or "
@@ -64,7 +64,7 @@ from quadgait.errors import QuadgaitError
 @click.option("--gait-source", type=click.Choice(GAIT_SOURCE_CHOICES), default="footfall", show_default=True,
               help="Which gait the --objective reads.")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
-def sweep(axis_texts, assignments, params_file, sweep_file, out_dir, overwrite, ray_address, no_plot, objective,
+def sweep(axis_texts, assignments, params_file, sweep_file, out_dir, overwrite, map_chunks, no_plot, objective,
           gait_source, quiet, model_file, **options) -> None:
     """Run (or resume) a batched parameter sweep into --out; a heatmap at the end."""
     spec = _sweep_spec(axis_texts, assignments, params_file, sweep_file, model_file, options)
@@ -74,11 +74,6 @@ def sweep(axis_texts, assignments, params_file, sweep_file, out_dir, overwrite, 
         from quadgait.workflows.search import parse_objective
 
         parse_objective(objective)  # a bad objective is refused before anything runs
-    map_chunks = None
-    if ray_address is not None:
-        from quadgait.workflows.distributed import ray_map_chunks
-
-        map_chunks = ray_map_chunks(ray_address)
     table = _run_sweep_cli(spec, Path(out_dir), overwrite=overwrite, plot=not no_plot, quiet=quiet,
                            map_chunks=map_chunks)
     if objective is not None:
@@ -86,6 +81,7 @@ def sweep(axis_texts, assignments, params_file, sweep_file, out_dir, overwrite, 
 
 
 @cli.command()
+@parallel_options(ray=True)
 @click.option("--speed", "speed_text", metavar="LO:HI|V",
               help="Speed command range of the ramp in m/s (up from LO to HI, then back), or one speed.")
 @click.option("--ramp-time", type=float, default=40.0, show_default=True, help="Seconds of each ramp (up, down).")
@@ -120,7 +116,7 @@ def sweep(axis_texts, assignments, params_file, sweep_file, out_dir, overwrite, 
 @click.option("--quiet", is_flag=True, help="No progress bar.")
 def ramp(speed_text, ramp_time, hold, profile_text, param_ramps, axis_texts, assignments, params_file, replicates,
          seed, window_length, hop, persist, start, load_signal, swing_rule, engine, schedule, model_file, chunk,
-         out_dir, overwrite, as_json, no_plot, quiet) -> None:
+         out_dir, overwrite, as_json, no_plot, quiet, map_chunks) -> None:
     """Speed ramps up and down: the gaits a ramping model goes through and where they change (hysteresis)."""
     from quadgait.analysis import windows as win
     from quadgait.model.params import resolve_name
@@ -151,7 +147,8 @@ def ramp(speed_text, ramp_time, hold, profile_text, param_ramps, axis_texts, ass
     spec = _ramp_spec(settings, axis_texts, assignments, params_file, replicates=replicates, seed=seed, start=start,
                       load_signal=load_signal, swing_rule=swing_rule, engine=engine, schedule=schedule,
                       model=model_file, chunk=chunk)
-    _run_ramp_cli(spec, Path(out_dir), overwrite=overwrite, plot=not no_plot, quiet=quiet, as_json=as_json)
+    _run_ramp_cli(spec, Path(out_dir), overwrite=overwrite, plot=not no_plot, quiet=quiet, as_json=as_json,
+                  map_chunks=map_chunks)
 
 
 def _ramp_spec(settings, axis_texts, assignments, params_file, **run):
@@ -170,19 +167,20 @@ def _ramp_spec(settings, axis_texts, assignments, params_file, **run):
                         **run)
 
 
-def _run_ramps(spec, out: Path, *, overwrite: bool, quiet: bool, desc: str = "ramp"):
+def _run_ramps(spec, out: Path, *, overwrite: bool, quiet: bool, desc: str = "ramp", map_chunks=None):
     """Run (or resume) a ramp sweep with a progress bar: ``(report, windows, transitions)``."""
     from quadgait.workflows import ramp as rp
 
     return _chunked(lambda on_start, progress: rp.run_ramp(
-        spec, out, overwrite=overwrite, on_start=on_start, progress=progress), out, quiet, "ramp", desc)
+        spec, out, overwrite=overwrite, on_start=on_start, progress=progress, map_chunks=map_chunks), out, quiet,
+        "ramp", desc)
 
 
-def _run_ramp_cli(spec, out: Path, *, overwrite: bool, plot: bool, quiet: bool, as_json: bool) -> None:
+def _run_ramp_cli(spec, out: Path, *, overwrite: bool, plot: bool, quiet: bool, as_json: bool, map_chunks=None) -> None:
     """Run a ramp sweep with a progress bar; print its transitions and the hysteresis."""
     from quadgait.workflows import ramp as rp
 
-    report, windows, table = _run_ramps(spec, out, overwrite=overwrite, quiet=quiet)
+    report, windows, table = _run_ramps(spec, out, overwrite=overwrite, quiet=quiet, map_chunks=map_chunks)
     if plot:
         from quadgait.viz.plot import ramp_ribbons
 
@@ -340,6 +338,7 @@ def _sweep_plots(spec, table, out: Path) -> list[Path]:
 
 
 @cli.command()
+@parallel_options()
 @click.option("--out", "out_dir", default="quadgait-demo", show_default=True, metavar="DIR",
               help="Output directory.")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
@@ -408,6 +407,7 @@ def plot_profile(out_dir, x, by, output, gait_source) -> None:
 
 
 @cli.command()
+@parallel_options(ray=True)
 @vary_option
 @click.option("--method", type=click.Choice(("sobol", "morris")), default="sobol", show_default=True,
               help="sobol: first-order and total Sobol' indices (Saltelli's design, N (D + 2) points); "
@@ -442,7 +442,7 @@ def plot_profile(out_dir, x, by, output, gait_source) -> None:
 @click.option("--overwrite", is_flag=True, help="Replace a different study in --out.")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
 def sensitivity(vary_texts, method, samples, outputs, ramp_speed, ramp_time, hold, missing, replicates, seed, assignments,
-                params_file, model_file, out_dir, overwrite, quiet, **options) -> None:
+                params_file, model_file, out_dir, overwrite, quiet, map_chunks, **options) -> None:
     """Global sensitivity of outputs to parameters: SALib's design run as a sweep (resumable), then Sobol' or Morris indices."""
     from quadgait.workflows import sensitivity as sa
     from quadgait.workflows import sweep as sw
@@ -469,11 +469,12 @@ def sensitivity(vary_texts, method, samples, outputs, ramp_speed, ramp_time, hol
                           assignments, params_file, replicates=replicates, seed=seed, sampling=method,
                           samples=samples, model=model_file,
                           **{k: v for k, v in options.items() if k not in ("duration", "window") and v is not None})
-        _, table, transitions = _run_ramps(spec, Path(out_dir), overwrite=overwrite, quiet=quiet, desc="sensitivity")
+        _, table, transitions = _run_ramps(spec, Path(out_dir), overwrite=overwrite, quiet=quiet, desc="sensitivity",
+                                           map_chunks=map_chunks)
     else:
         spec = _sweep_spec(vary_texts, assignments, params_file, None, model_file,
                            {**options, "sampling": method, "samples": samples, "replicates": replicates, "seed": seed})
-        table = _run_sweep_cli(spec, Path(out_dir), overwrite=overwrite, plot=False, quiet=quiet)
+        table = _run_sweep_cli(spec, Path(out_dir), overwrite=overwrite, plot=False, quiet=quiet, map_chunks=map_chunks)
     frames = [sa.analyze(table, spec, output, missing=missing, transitions=transitions) for output in outputs]
     rows = []
     for frame in frames:

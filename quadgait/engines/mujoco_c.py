@@ -27,9 +27,10 @@ part's sets at once in NumPy, float64.
 from __future__ import annotations
 
 import contextlib
-import dataclasses
 import functools
 import math
+import threading
+import time
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
@@ -41,9 +42,9 @@ from mujoco import rollout as mj_rollout
 from quadgait import devices
 from quadgait._choices import LEGS
 from quadgait.body import Body, variant_model
+from quadgait.engines import workers
 from quadgait.engines.common import (
     CONTACT_FORCE_MIN,
-    DIVERGED_SPEED,
     EngineResult,
     Recording,
     fallen,
@@ -53,12 +54,14 @@ from quadgait.engines.common import (
     trunk_box,
 )
 from quadgait.errors import BodyError, ConfigError
+from quadgait.execution import KERNELS, Execution
+from quadgait.execution import current as current_execution
 from quadgait.model import cpg
 from quadgait.model.controller import Sensors, make_controller, per_set
-from quadgait.model.params import Params
+from quadgait.model.params import PARAMETER_INFO, Params
 from quadgait.model.profile import Profile, values_over
 
-__all__ = ["engine_model", "run", "FOOT_SITE_SCALE", "SENSORS"]
+__all__ = ["engine_model", "run", "part_timings", "FOOT_SITE_SCALE", "SENSORS"]
 
 FOOT_SITE_SCALE = 1.5  # touch site radius / foot radius: holds the contact point of any penetration < 1 radius
 SENSORS = ("touch LF, LH, RF, RH (N)", "touch trunk (N)", "actuatorfrc LF, LH, RF, RH knee (N)")
@@ -178,149 +181,329 @@ def _cores() -> int:
 
 def run(body: Body, config: Any, params: Params, seeds: np.ndarray, body_values: dict[str, np.ndarray],
         home: np.ndarray, threads: int | None = None,
-        profile: Profile | None = None) -> EngineResult:
+        profile: Profile | None = None, execution: Execution | None = None) -> EngineResult:
     """Roll out B sets; returns an :class:`~quadgait.engines.common.EngineResult` (Recording [B, S, ...],
     fell_step, diverged_step, work, mass) like the MJX engine.
 
     ``params`` fields are [B]; ``seeds`` [B]; ``body_values`` name -> [B] (empty: the body
     itself); ``home`` [B, nq] start postures. Steps are int (-1: did not happen).
     ``profile`` (:class:`quadgait.model.profile.Profile`, [B, K]): parameters that vary over time,
-    evaluated before every control update; None: constant parameters, the loop unchanged.
+    evaluated before every control update; None: constant parameters.
 
-    The batch is split into one contiguous part per thread (``threads``, default the
-    usable cores); each thread runs its part's whole closed loop, stepping the physics
-    with ``mujoco.rollout`` on that thread (GIL released) while the other threads' NumPy
-    controller work proceeds: the controller's time overlaps the physics. Sets never
-    interact, so the numbers do not depend on the split.
+    The batch is split into contiguous parts (``execution``, default :func:`quadgait.execution.current`:
+    one part per usable core, in threads; ``threads`` overrides its worker count); each part runs
+    its whole closed loop on one thread, stepping the physics with ``mujoco.rollout`` (GIL
+    released) and the step between physics calls as a numba kernel (GIL released), or in a
+    worker process of its own. Sets never interact, so the numbers do not depend on the split.
     """
+    execution = execution or current_execution()
     size = int(seeds.shape[0])
     models = _models(body, config, body_values, size)
     state = _start_states(models, np.asarray(home, np.float64))
     c0 = initial_cpg(seeds, config.start)
     fields = per_set(params)
-    n = max(1, min(threads or _cores(), size))
+    n = max(1, min(threads or execution.workers or _cores(), size))
     bounds = np.linspace(0, size, n + 1).astype(int)
     parts = [slice(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])]
 
-    def one(part: slice):
+    def job(part: slice) -> tuple:
         sub = type(fields)(**{f: getattr(fields, f)[part] for f in vars(fields)})
         own = None if profile is None else Profile(profile.times[part], {k: v[part] for k, v in profile.values.items()})
-        return _run_part(body, config, sub, cpg.CPGState(*(x[part] for x in c0)), models[part], state[part], own)
+        return (body, config, sub, cpg.CPGState(*(x[part] for x in c0)), models[part], state[part], own, execution.kernel)
 
-    if n == 1:
-        results = [one(parts[0])]
+    if execution.kernel == "compiled":  # once, before the parts start (a process loads it from the disk cache)
+        _compiled_step(body, config, _options(config), state.shape[1], models[0].nsensordata)
+    if execution.kind == "process":
+        results = workers.map_parts(_run_part_in_worker, [job(p) for p in parts], n)
+    elif n == 1:
+        results = [_run_part(*job(parts[0]))]
     else:
         with ThreadPoolExecutor(max_workers=n, thread_name_prefix="quadgait-mujoco") as pool:
-            results = list(pool.map(one, parts))
+            results = list(pool.map(lambda p: _run_part(*job(p)), parts))
     recording = Recording(*(np.concatenate([r[0][k] for r in results]) for k in range(len(Recording._fields))))
     fell, div, work = (np.concatenate([r[i] for r in results]) for i in (1, 2, 3))
     mass = np.asarray([float(np.sum(m.body_mass)) for m in models])
     return EngineResult(recording, fell, div, work, mass)
 
 
+def part_timings(body: Body, config: Any, params: Params, seeds: np.ndarray, kernel: str = "compiled") -> dict[str, float]:
+    """Seconds of one part's closed loop (all of ``seeds`` on this thread) in the physics calls (GIL released),
+    in the step function (GIL released when compiled) and in the rest of the loop (Python: GIL held).
+
+    For the benchmark's scaling model (``quadgait bench``; docs/performance.md, "Threads or processes").
+    """
+    size = int(np.asarray(seeds).shape[0])
+    models = _models(body, config, {}, size)
+    state = _start_states(models, np.broadcast_to(body.home_qpos, (size, body.home_qpos.shape[0])))
+    out: dict[str, float] = {}
+    if kernel == "compiled":
+        _compiled_step(body, config, _options(config), state.shape[1], models[0].nsensordata)
+    _run_part(body, config, per_set(params), initial_cpg(np.asarray(seeds), config.start), models, state,
+              kernel=kernel, timings=out)
+    return out
+
+
+_WORKER_BODIES: dict[str, Body] = {}  # in a worker process: the first copy of each body received (its caches key on it)
+
+
+def _run_part_in_worker(body: Body, *args: Any) -> tuple:
+    """:func:`_run_part` in a worker process (:mod:`quadgait.engines.workers`), on one thread."""
+    body = _WORKER_BODIES.setdefault(body.xml_hash, body)
+    return _run_part(body, *args)
+
+
+def _options(config: Any) -> tuple:
+    """The controller's static options (:func:`quadgait.model.controller.make_controller`) of ``config``."""
+    return tuple(sorted(dict(start=config.start, integrator=config.cpg_integrator, substeps=config.cpg_substeps,
+                             swing_rule=config.swing_rule).items()))
+
+
+class _Layout:
+    """Named fields packed side by side along the last axis of one float64 vector (per set: [n]; a part: [P, n])."""
+
+    def __init__(self, **sizes: int) -> None:
+        self.slices, at = {}, 0
+        for name, size in sizes.items():
+            self.slices[name] = slice(at, at + size)
+            at += size
+        self.size = at
+
+    def unpack(self, x: Any) -> dict[str, Any]:
+        return {name: x[..., s] for name, s in self.slices.items()}
+
+    def pack(self, xp: Any, **values: Any) -> Any:
+        parts = [values[name] for name in self.slices]
+        lead = np.broadcast_shapes(*(np.shape(v)[:-1] for v in parts))
+        return xp.concatenate([xp.broadcast_to(xp.asarray(v, xp.float64), lead + (np.shape(v)[-1],)) for v in parts],
+                              axis=-1)
+
+
+def _take(x: Any, index: np.ndarray, xp: Any) -> Any:
+    """``x[..., index]`` for a static index: a strided slice when it steps evenly, else the columns stacked (no gather)."""
+    picked = _index(index)
+    if isinstance(picked, slice):
+        return x[..., picked]
+    return xp.stack([x[..., int(i)] for i in picked], axis=-1)
+
+
+def _part_step(body: Body, config: Any, m0: mujoco.MjModel, options: dict[str, Any]):
+    """The part's step between two physics calls, for one set ([n] vectors) or a part ([P, n]), NumPy or JAX.
+
+    ``step(state, nxt, sensordata, carry, params, clock) -> (nxt, carry, ctrl, sample)``: the
+    stepped state ``nxt`` after the physics of step n (``clock`` = [n, in window]), the state
+    ``state`` before it, its sensors, the carried controller and bookkeeping (:data:`CARRY` of
+    :func:`_layouts`) and the parameters of the next update (:data:`quadgait.model.params.PARAMETER_INFO`
+    order) give: the fault rule (a non-finite set frozen at ``state``, flagged), the recovered
+    warmstart, the work, the fall rule, the record rule's sample, and the controller's next
+    update (Eqs. 1-10: the CPG state, ``ctrl`` for step n + 1). Written once: the NumPy loop
+    calls it on the part, :mod:`quadgait.engines.kernels` compiles it for one set.
+    """
+    dt = float(m0.opt.timestep)
+    nq, nv = m0.nq, m0.nv
+    qpos_at = mujoco.mj_stateSize(m0, mujoco.mjtState.mjSTATE_TIME)
+    qvel_at = qpos_at + nq
+    foot_cols, trunk_col, knee_cols = sensor_columns(body)
+    hip_q, knee_q = qpos_at + body.hip_qpos, qpos_at + body.knee_qpos
+    hip_v, knee_v = qvel_at + body.hip_dof, qvel_at + body.knee_dof
+    actuators = np.empty(m0.nu, np.int64)  # actuator -> column of [tau, force]
+    actuators[np.asarray(body.hip_actuator)] = np.arange(4)
+    actuators[np.asarray(body.knee_actuator)] = 4 + np.arange(4)
+    carry_layout, sample_layout = _layouts(nq, nv, config)
+    names = list(PARAMETER_INFO)
+    controller = make_controller(None, **options)
+    cos_tilt = math.cos(config.fall_tilt)
+    box = trunk_box(body)
+
+    def step(state, nxt, sensordata, carry, params, clock):
+        xp = cpg.namespace(state, nxt, sensordata, carry, params, clock)
+        k = carry_layout.unpack(carry)
+        c = cpg.CPGState(*(k["cpg"][..., 4 * i:4 * i + 4] for i in range(4)))
+        c_new = cpg.CPGState(*(k["cpg_next"][..., 4 * i:4 * i + 4] for i in range(4)))
+        n, window = clock[..., 0:1], clock[..., 1:2]
+        feet_new = _take(sensordata, foot_cols, xp)
+        knee = _take(sensordata, knee_cols, xp)
+        load_new = xp.maximum(knee, 0.0) if config.load_signal == "knee_axial" else feet_new
+        speeds = nxt[..., qvel_at:qvel_at + nv]
+        ok = finite_sets((nxt, load_new, *c_new), speeds, xp)[..., None]  # the fault rule
+        # Faults stay local: a non-finite set keeps its last finite state (and is flagged).
+        nxt = xp.where(ok, nxt, state)
+        c_new = cpg.CPGState(*(xp.where(ok, new, old) for new, old in zip(c_new, c)))
+        feet_new = xp.where(ok, feet_new, k["feet"])
+        load_new = xp.where(ok, load_new, k["load"])
+        diverged = xp.where(~ok & (k["diverged"] < 0), n, k["diverged"])
+        warm = k["warm"]
+        if config.warmstart:  # = this step's qacc (Euler): the next warmstart
+            warm = xp.where(ok, (nxt[..., qvel_at:qvel_at + nv] - state[..., qvel_at:qvel_at + nv]) / dt, warm)
+        # Work from the first sample on (the interval of the distance): |tau dtheta| + |F dl| per leg, W.
+        power = xp.abs(k["tau"] * _take(state, hip_v, xp)) + xp.abs(k["force"] * _take(state, knee_v, xp))
+        work = k["work"] + xp.where(ok & (window > 0), power, 0.0)
+        qpos = nxt[..., qpos_at:qpos_at + nq]
+        on_floor = (sensordata[..., trunk_col] > CONTACT_FORCE_MIN) & ok[..., 0]
+        down = fallen(qpos[..., 2], qpos[..., 3:7], on_floor, box, config.fall_height, cos_tilt)[..., None]  # the fall rule
+        fell = xp.where(down & (k["fell"] < 0), n, k["fell"])
+        hip = _take(nxt, hip_q, xp)
+        sample = sample_layout.pack(xp, **record_sample(feet_new, c_new, load_new, qpos, hip, config, xp))  # the record rule
+        p = Params(**{name: params[..., i:i + 1] for i, name in enumerate(names)})
+        sensors = Sensors(hip, _take(nxt, hip_v, xp), _take(nxt, knee_q, xp), _take(nxt, knee_v, xp), load_new)
+        c_next, command = controller.apply(c_new, sensors, dt, p)  # Eqs. (1)-(10), feed2
+        both = xp.concatenate([command.hip_torque, command.knee_force], axis=-1)
+        ctrl = _take(both, actuators, xp) if not np.array_equal(actuators, np.arange(8)) else both
+        carry = carry_layout.pack(xp, cpg=xp.concatenate(list(c_new), axis=-1), cpg_next=xp.concatenate(list(c_next), axis=-1),
+                                  tau=command.hip_torque, force=command.knee_force, feet=feet_new, load=load_new,
+                                  warm=warm, work=work, fell=fell, diverged=diverged)
+        return nxt, carry, ctrl, sample
+
+    return step
+
+
+def _layouts(nq: int, nv: int, config: Any) -> tuple[_Layout, _Layout]:
+    """The carried vector (CPG state and its next update, commands, loads, warmstart, work, event steps) and a sample's."""
+    carry = _Layout(cpg=16, cpg_next=16, tau=4, force=4, feet=4, load=4, warm=nv, work=4, fell=1, diverged=1)
+    sample = _Layout(**{name: shape[0] for name, (shape, _) in _record_layout(nq, config).items()})
+    return carry, sample
+
+
+_COMPILE_LOCK = threading.Lock()
+
+
+def _compiled_step(body: Body, config: Any, options: tuple, nstate: int, nsensor: int):
+    """:func:`_cached_step` under a lock: the threads of one run share one compilation."""
+    with _COMPILE_LOCK:
+        return _cached_step(body, config, options, nstate, nsensor)
+
+
+@functools.lru_cache(maxsize=16)
+def _cached_step(body: Body, config: Any, options: tuple, nstate: int, nsensor: int):
+    """The numba kernel of :func:`_part_step` for one set (:func:`quadgait.engines.kernels.compile_kernel`)."""
+    from quadgait.engines.kernels import compile_kernel
+
+    m0 = engine_model(body)
+    carry_layout, _ = _layouts(m0.nq, m0.nv, config)
+    step = _part_step(body, config, m0, dict(options))
+    example = (np.zeros(nstate), np.zeros(nstate), np.zeros(nsensor), np.zeros(carry_layout.size),
+               np.ones(len(PARAMETER_INFO)), np.zeros(2))
+    return compile_kernel(step, example, shared=(False, False, False, False, False, True), name="part_step",
+                          output_dtypes=(np.float64, np.float64, np.float64, np.float32))  # the sample: float32 as recorded
+
+
 def _run_part(body: Body, config: Any, params: Params, c: cpg.CPGState, models: list[mujoco.MjModel],
-              state: np.ndarray, profile: Profile | None = None) -> tuple[Any, np.ndarray, np.ndarray, np.ndarray]:
-    """The closed loop of one part of the batch on the calling thread (see :func:`run`)."""
+              state: np.ndarray, profile: Profile | None = None,
+              kernel: str = "compiled", timings: dict[str, float] | None = None
+              ) -> tuple[Any, np.ndarray, np.ndarray, np.ndarray]:
+    """The closed loop of one part of the batch on the calling thread (see :func:`run`).
+
+    ``timings``: a dict that receives the loop's seconds in physics calls, in the step function and
+    in the rest (:func:`part_timings`).
+
+    Each step: one ``mujoco.rollout`` call (GIL released), then :func:`_part_step` on the whole
+    part, as a numba kernel (``kernel="compiled"``, GIL released) or in NumPy (``"numpy"``).
+    """
+    if kernel not in KERNELS:
+        raise ConfigError(f"kernel must be one of {', '.join(KERNELS)}, got {kernel!r}")
     size = len(models)
     m0 = models[0]
     dt = float(m0.opt.timestep)
     pre, every, samples = config.steps(body)
     total = pre + every * samples
     nq, nv, nu = m0.nq, m0.nv, m0.nu
-    qpos_at = mujoco.mj_stateSize(m0, mujoco.mjtState.mjSTATE_TIME)
-    qvel_at = qpos_at + nq
-    foot_cols, trunk_col, knee_cols = sensor_columns(body)
+    options = dict(_options(config))
+    carry_layout, sample_layout = _layouts(nq, nv, config)
+    names = list(PARAMETER_INFO)
+    param_cols = {name: i for i, name in enumerate(names)}
+    values = np.ascontiguousarray(np.stack([np.asarray(getattr(params, f), np.float64)[:, 0] for f in names], axis=1))
 
     state = np.ascontiguousarray(state)
     nxt = np.empty_like(state)
     sensordata = np.zeros((size, m0.nsensordata))
     ctrl = np.zeros((size, 1, nu))
-    warm = np.zeros((size, nv))
-    options = dict(start=config.start, integrator=config.cpg_integrator, substeps=config.cpg_substeps,
-                   swing_rule=config.swing_rule)
-    controller = make_controller(params, **options)
-    step_params = params  # a profile's values replace them at every step
-    load = np.zeros((size, 4))  # the first update reads zero loads, as in the MJX engine
-    feet = np.zeros((size, 4))
-    fell_step = np.full(size, -1, np.int64)
-    div_step = np.full(size, -1, np.int64)
-    work_legs = np.zeros((size, 4))
-    all_finite = np.ones(size, bool)
-    cos_tilt = math.cos(config.fall_tilt)
-    box = trunk_box(body)
+    carry = np.zeros((size, carry_layout.size))
+    clock = np.zeros((1, 2))
+    if profile is not None:  # the parameters of the first update: the profile at t = 0
+        for name, v in values_over(profile, np.zeros(1)).items():
+            values[:, param_cols[name]] = v[0]
+    # The first update reads zero loads, as in the MJX engine; every later one is the step function's.
+    slot = carry_layout.slices
+    carry[:, slot["fell"]] = carry[:, slot["diverged"]] = -1.0
+    first = _first_update(body, m0, state, c, values, names, options)
+    carry[:, slot["cpg"]], carry[:, slot["cpg_next"]], carry[:, slot["tau"]], carry[:, slot["force"]], ctrl[:, 0] = first
+    if kernel == "compiled":
+        compiled = _compiled_step(body, config, _options(config), state.shape[1], m0.nsensordata)
+        step = compiled.function
+    else:
+        step_numpy = _part_step(body, config, m0, options)
+
+        def step(state, nxt, sensordata, carry, params, clock, nxt_out, carry_out, ctrl_out, sample_out):
+            out = step_numpy(state, nxt, sensordata, carry, params, clock)
+            for target, value in zip((nxt_out, carry_out, ctrl_out, sample_out), out):
+                target[...] = value
+
     # Samples first while recording (each sample a contiguous write), sets first at the end.
-    rec = {k: np.zeros((samples, size) + shape, dtype) for k, (shape, dtype) in _record_layout(nq, config).items()}
-    hip_q, knee_q = _index(qpos_at + body.hip_qpos), _index(qpos_at + body.knee_qpos)
-    hip_v, knee_v = _index(qvel_at + body.hip_dof), _index(qvel_at + body.knee_dof)
-    hip_a, knee_a = _index(body.hip_actuator), _index(body.knee_actuator)
-    qvel = slice(qvel_at, qvel_at + nv)
+    recorded = np.zeros((samples, size, sample_layout.size), np.float32)
+    scratch = np.zeros((size, sample_layout.size), np.float32)
+    ctrl_rows = ctrl.reshape(size, nu)
     datas = [mujoco.MjData(m0)]
     control_spec = mujoco.mjtState.mjSTATE_CTRL.value
+    warm = None
+    block: dict[str, np.ndarray] = {}
 
     # This thread steps its part (nthread=0: on the calling thread, the GIL released); the parts
     # run in parallel threads, one per core (faster than one pool stepping the whole batch:
     # docs/performance.md, "Design choices").
     pool = mj_rollout.Rollout(nthread=0)
     with contextlib.closing(pool):
+        clock_s = time.perf_counter if timings is not None else None
+        physics_s = kernel_s = 0.0
+        began = clock_s() if clock_s else 0.0
         for n in range(1, total + 1):
-            dtheta, dlength = state[:, hip_v], state[:, knee_v]
-            sensors = Sensors(state[:, hip_q], dtheta, state[:, knee_q], dlength, load)
-            if profile is not None:  # the parameters at this update's time (quadgait.model.profile)
-                j = (n - 1) % PROFILE_BLOCK
-                if j == 0:  # the next block of steps' values at once, [T, B, 4] per parameter
-                    ts = np.arange(n - 1, min(n - 1 + PROFILE_BLOCK, total)) * dt
-                    block = {k: np.repeat(v[:, :, None], 4, axis=2) for k, v in values_over(profile, ts).items()}
-                step_params = dataclasses.replace(params, **{k: v[j] for k, v in block.items()})
-            c_new, command = controller.apply(c, sensors, dt, step_params)  # Eqs. (1)-(10), feed2
-            tau, force = command.hip_torque, command.knee_force
-            ctrl[:, 0, hip_a] = tau
-            ctrl[:, 0, knee_a] = force
+            if config.warmstart:
+                warm = np.ascontiguousarray(carry[:, slot["warm"]])
+            if clock_s:
+                t0 = clock_s()
             pool.rollout(models, datas, state, ctrl, nstep=1, skip_checks=True, control_spec=control_spec,
                          initial_warmstart=warm if config.warmstart else None, state=nxt, sensordata=sensordata)
-            feet_new = sensordata[:, foot_cols]
-            load_new = np.maximum(sensordata[:, knee_cols], 0.0) if config.load_signal == "knee_axial" else feet_new
-            # The fault rule (finite state, CPG and loads, no joint past DIVERGED_SPEED): first for the
-            # whole part at once (a sum of finite numbers of these sizes is finite, NaN and inf
-            # propagate into it; a NaN speed fails the bound), set by set only when that fails.
-            checksum = float(nxt.sum()) + float(load_new.sum()) + sum(float(x.sum()) for x in c_new)
-            speeds = nxt[:, qvel]
-            if math.isfinite(checksum) and max(-float(speeds.min()), float(speeds.max())) < DIVERGED_SPEED:
-                finite = all_finite
-            else:
-                finite = finite_sets((nxt, load_new, *c_new), speeds, np)
-            # Faults stay local: a non-finite set keeps its last finite state (and is flagged).
-            bad = ~finite
-            any_bad = bad.any()
-            if any_bad:
-                nxt[bad] = state[bad]
-                c_new = cpg.CPGState(*(np.where(bad[:, None], old, new) for new, old in zip(c_new, c)))
-                feet_new = np.where(bad[:, None], feet, feet_new)
-                load_new = np.where(bad[:, None], load, load_new)
-                div_step[bad & (div_step < 0)] = n
-            if config.warmstart:
-                new_warm = (nxt[:, qvel] - state[:, qvel]) / dt  # = this step's qacc (Euler): the next warmstart
-                warm = np.where(bad[:, None], warm, new_warm) if any_bad else new_warm
-            j = (n - pre - 1) // every  # the sample this step belongs to (< 0 before the window)
-            if j >= 1:  # work from the first sample on: the interval of the distance
-                power = np.abs(tau * dtheta)
-                power += np.abs(force * dlength)
-                if any_bad:
-                    power[bad] = 0.0
-                work_legs += power  # W per leg; x dt and summed over the legs at the end
+            if clock_s:
+                physics_s += clock_s() - t0
+            if profile is not None:  # the parameters of the next update, at t = n dt (quadgait.model.profile)
+                j = n % PROFILE_BLOCK
+                if j == 0 or n == 1:  # this block of update times' values at once, [T, B] per parameter
+                    block = values_over(profile, np.arange(n - j, min(n - j + PROFILE_BLOCK, total + 1)) * dt)
+                for name, v in block.items():
+                    values[:, param_cols[name]] = v[j]
+            clock[0, 0] = n
+            clock[0, 1] = 1.0 if (n - pre - 1) // every >= 1 else 0.0
+            sample = recorded[(n - pre) // every - 1] if n > pre and (n - pre) % every == 0 else scratch
+            if clock_s:
+                t0 = clock_s()
+            step(state, nxt, sensordata, carry, values, clock, nxt, carry, ctrl_rows, sample)
+            if clock_s:
+                kernel_s += clock_s() - t0
             state, nxt = nxt, state
-            c, feet, load = c_new, feet_new.copy(), load_new.copy()
-            qpos = state[:, qpos_at:qpos_at + nq]
-            on_floor = sensordata[:, trunk_col] > CONTACT_FORCE_MIN
-            if any_bad:
-                on_floor &= finite
-            down = fallen(qpos[:, 2], qpos[:, 3:7], on_floor, box, config.fall_height, cos_tilt)  # the fall rule
-            fell_step[down & (fell_step < 0)] = n
-            if n > pre and (n - pre) % every == 0:
-                k = (n - pre) // every - 1
-                for name, value in record_sample(feet, c, load, qpos, state[:, hip_q], config, np).items():
-                    rec[name][k] = value  # the record rule
-    recording = Recording(**{k: np.ascontiguousarray(np.swapaxes(v, 0, 1)) for k, v in rec.items()})
-    return recording, fell_step, div_step, work_legs.sum(axis=1) * dt
+        if timings is not None:  # per step: physics (GIL released), the step function, and the rest (Python, GIL held)
+            loop_s = clock_s() - began
+            timings.update(steps=total, sets=size, physics_s=physics_s, kernel_s=kernel_s,
+                           python_s=loop_s - physics_s - kernel_s, loop_s=loop_s)
+    fields = sample_layout.unpack(np.swapaxes(recorded, 0, 1))
+    recording = Recording(**{name: np.ascontiguousarray(fields[name]).astype(dtype)
+                             for name, (_, dtype) in _record_layout(nq, config).items()})
+    fell_step = carry[:, slot["fell"]][:, 0].astype(np.int64)
+    div_step = carry[:, slot["diverged"]][:, 0].astype(np.int64)
+    return recording, fell_step, div_step, carry[:, slot["work"]].sum(axis=1) * dt
+
+
+def _first_update(body: Body, m0: mujoco.MjModel, state: np.ndarray, c: cpg.CPGState, values: np.ndarray,
+                  names: list[str], options: dict[str, Any]) -> tuple[np.ndarray, ...]:
+    """The controller's first update (zero loads) in NumPy: (CPG state, its update, tau, F, ctrl) of step 1."""
+    qpos_at = mujoco.mj_stateSize(m0, mujoco.mjtState.mjSTATE_TIME)
+    qvel_at = qpos_at + m0.nq
+    p = Params(**{name: values[:, i:i + 1] for i, name in enumerate(names)})
+    sensors = Sensors(state[:, qpos_at + body.hip_qpos], state[:, qvel_at + body.hip_dof], state[:, qpos_at + body.knee_qpos],
+                      state[:, qvel_at + body.knee_dof], np.zeros((state.shape[0], 4)))
+    c_new, command = make_controller(None, **options).apply(c, sensors, float(m0.opt.timestep), p)
+    ctrl = np.zeros((state.shape[0], m0.nu))
+    ctrl[:, body.hip_actuator] = command.hip_torque
+    ctrl[:, body.knee_actuator] = command.knee_force
+    return (np.concatenate(list(c), axis=1), np.concatenate(list(c_new), axis=1), command.hip_torque,
+            command.knee_force, ctrl)
 
 
 def _index(index: np.ndarray) -> slice | np.ndarray:

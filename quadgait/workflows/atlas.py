@@ -57,7 +57,7 @@ from quadgait.workflows.objectives import (
     parse_objective,
     score,
 )
-from quadgait.workflows.sweep import run_chunk, write_atomic
+from quadgait.workflows.sweep import ChunkMap, run_blocks, write_atomic
 
 __all__ = ["AtlasSpec", "AtlasError", "AtlasReport", "run_atlas", "read_elites", "without_lead", "coverage_plot"]
 
@@ -172,21 +172,21 @@ def _summaries(spec: AtlasSpec, runs) -> dict[str, np.ndarray]:
     return out
 
 
-def evaluate(spec: AtlasSpec, unit: np.ndarray, generation: int, body: Body):
+def evaluate(spec: AtlasSpec, unit: np.ndarray, generation: int, body: Body, map_chunks: ChunkMap | None = None):
     """Per-candidate summaries and the per-run table of one generation.
 
     With the headline objective a candidate is placed by its runs at the schedule's fastest
     command with k2 = K (which fast gait, how fast), and its quality is minus its headline score.
     """
     if spec.objective in CANDIDATE_OBJECTIVES:
-        scores, runs = evaluate_headline(spec, unit, generation)
+        scores, runs = evaluate_headline(spec, unit, generation, map_chunks=map_chunks)
         top = runs["speed_command"].to_numpy() == runs.groupby("candidate")["speed_command"].transform("max").to_numpy()
         summary = _summaries(spec, runs[(runs["arm"] == "K").to_numpy() & top].reset_index(drop=True))
         summary["score_worst"], summary["objective"] = scores, -scores
         runs.insert(0, "generation", generation)
         return summary, runs
     sets = candidates_table(spec, unit, generation)  # the same starts for every candidate
-    runs = run_chunk(spec.sweep_spec(), sets, body)
+    runs = run_blocks(spec.sweep_spec(), [(0, sets)], body, map_chunks)[0]
     runs["score"] = score(runs, spec.objective, spec.target, spec.gait_source)
     runs["candidate"] = sets["candidate"].to_numpy()
     runs.insert(0, "generation", generation)
@@ -275,8 +275,10 @@ def _elite_table(spec: AtlasSpec, scheduler, evaluations: list[dict[str, Any]]):
 
 
 def run_atlas(spec: AtlasSpec, out: str | Path, *, overwrite: bool = False,
-              on_generation: Callable[[dict[str, Any]], None] | None = None) -> AtlasReport:
-    """Run (or resume) an atlas into ``out``.
+              on_generation: Callable[[dict[str, Any]], None] | None = None,
+              map_chunks: ChunkMap | None = None) -> AtlasReport:
+    """Run (or resume) an atlas into ``out``; each generation through ``map_chunks`` when given (a Ray
+    cluster: :func:`quadgait.workflows.distributed.ray_map_chunks`), with the same numbers.
 
     After each generation its runs, the elite table and the scheduler are written
     atomically: a kill loses at most the generation in flight, and rerunning the same
@@ -290,7 +292,7 @@ def run_atlas(spec: AtlasSpec, out: str | Path, *, overwrite: bool = False,
     def step(state: dict[str, Any], generation: int) -> tuple[dict[str, Any], dict[str, Any]]:
         scheduler, evaluations = state["scheduler"], state["evaluations"]
         unit = np.clip(scheduler.ask(), 0.0, 1.0)
-        summary, runs = evaluate(spec, unit, generation, body)
+        summary, runs = evaluate(spec, unit, generation, body, map_chunks=map_chunks)
         ids = np.arange(len(evaluations), len(evaluations) + len(unit))
         seeds = runs.groupby("candidate")["seed"].apply(lambda x: list(dict.fromkeys(x)))  # its starts, in order
         for c in range(len(unit)):

@@ -49,6 +49,7 @@ may take a while; not tested here); on a connection it borrowed (``ray.init`` do
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import itertools
 import logging
@@ -63,7 +64,7 @@ from quadgait._version import __version__
 from quadgait.errors import QuadgaitError
 from quadgait.workflows.sweep import ChunkMap, SweepError, SweepSpec
 
-__all__ = ["ray_map_chunks", "cluster_cpus"]
+__all__ = ["ray_map_chunks", "ray_session", "cluster_cpus"]
 
 _NO_RAY = "--ray needs the optional dependency ray: pip install -e '.[ray]'"
 
@@ -231,6 +232,21 @@ def ray_map_chunks(
                 ray.shutdown()
 
     return map_chunks
+
+
+@contextlib.contextmanager
+def ray_session(address: str, **options: Any) -> Iterator[ChunkMap]:
+    """A :func:`ray_map_chunks` whose connection lasts the whole ``with`` block: for a search's or an
+    atlas's generations, which would otherwise connect (or start ``local``) once per generation and
+    make each a new Ray job whose workers load everything again. Disconnects at the end when it connected.
+    """
+    ray = _import_ray()
+    started = _connect(ray, address)
+    try:
+        yield ray_map_chunks(address, **options)
+    finally:
+        if started:
+            ray.shutdown()
 
 
 def cluster_cpus(address: str) -> int:

@@ -150,15 +150,17 @@ def design(schedules: Sequence[SpeedSchedule], models: Sequence[Mapping[str, flo
 
 
 def evaluate(sets, *, duration: float, window: float, engine: str, chunk: int = 256,
-             model: str | None = None, on_chunk=None, **settings: Any):
+             model: str | None = None, on_chunk=None, map_chunks=None, **settings: Any):
     """Simulate the runs of :func:`design` (in chunks of at most ``chunk``) and return their
     gait-analysis rows (:func:`quadgait.analysis.summary.to_frame`) with the design's columns kept.
-    ``settings``: other :class:`quadgait.workflows.sweep.SweepSpec` fields (``start``, ``load_signal``, ``swing_rule``)."""
+    ``settings``: other :class:`quadgait.workflows.sweep.SweepSpec` fields (``start``, ``load_signal``, ``swing_rule``).
+    ``map_chunks``: where the chunks run (:func:`quadgait.workflows.sweep.run_blocks`; None: here, one by one,
+    ``on_chunk(sets)`` after each)."""
     import pandas as pd
 
     from quadgait.body import BODY_PARAMETERS
     from quadgait.model.params import PARAMETER_INFO
-    from quadgait.workflows.sweep import Axis, SweepSpec, run_chunk
+    from quadgait.workflows.sweep import Axis, SweepSpec, run_blocks, run_chunk
 
     body_cols = [c for c in sets.columns if c in BODY_PARAMETERS]
     axes = tuple([Axis(p, "model", None, 0.0, 1.0) for p in sets.columns if p in PARAMETER_INFO]
@@ -167,12 +169,16 @@ def evaluate(sets, *, duration: float, window: float, engine: str, chunk: int = 
     spec = SweepSpec(axes=axes, sampling="random", samples=1, duration=duration, window=window, engine=engine,
                      chunk=size, model=model, **settings)
     body = spec.body()
-    parts = []
-    for i in range(0, len(sets), size):
-        block = sets.iloc[i:i + size].drop(columns=["candidate", "arm", "speed_command"])  # values set, not the schedule
-        parts.append(run_chunk(spec, block, body))
-        if on_chunk:
-            on_chunk(len(block))
+    blocks = [(k, sets.iloc[i:i + size].drop(columns=["candidate", "arm", "speed_command"]))  # values set, not the schedule
+              for k, i in enumerate(range(0, len(sets), size))]
+    if map_chunks is not None:
+        parts = run_blocks(spec, blocks, body, map_chunks)
+    else:
+        parts = []
+        for _, block in blocks:
+            parts.append(run_chunk(spec, block, body))
+            if on_chunk:
+                on_chunk(len(block))
     runs = pd.concat(parts, ignore_index=True)
     for col in ("candidate", "arm", "speed_command"):
         runs[col] = sets[col].to_numpy()

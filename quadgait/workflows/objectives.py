@@ -213,9 +213,10 @@ def check_headline(spec) -> None:
     load_schedule(spec.schedule) if spec.schedule else default_schedule()
 
 
-def evaluate_headline(spec, unit: np.ndarray, generation: int, starts: np.ndarray | None = None):
+def evaluate_headline(spec, unit: np.ndarray, generation: int, starts: np.ndarray | None = None, map_chunks=None):
     """The headline objective (:mod:`quadgait.workflows.headline`): each candidate's own runs along the
-    schedule (with k2 = K and 0, from the generation's ``seeds`` starts), scored as a whole."""
+    schedule (with k2 = K and 0, from the generation's ``seeds`` starts), scored as a whole;
+    through ``map_chunks`` when given (:func:`quadgait.workflows.sweep.run_blocks`)."""
     from quadgait.inputs.schedule import default_schedule, load_schedule
     from quadgait.workflows import headline as hl
 
@@ -233,7 +234,7 @@ def evaluate_headline(spec, unit: np.ndarray, generation: int, starts: np.ndarra
     sets = hl.design([schedule] * n, models, bodies, headline, starts)
     runs = hl.evaluate(sets, duration=spec.duration, window=spec.window, engine=spec.engine,
                        chunk=min(len(sets), 256), model=spec.model, start=spec.start, load_signal=spec.load_signal,
-                       swing_rule=spec.swing_rule)
+                       swing_rule=spec.swing_rule, map_chunks=map_chunks)
     table = hl.constraints(runs, headline)
     scores = table["score"].to_numpy()
     runs["score"] = scores[runs["candidate"].to_numpy()]

@@ -53,7 +53,7 @@ from quadgait.workflows.objectives import (
     parse_objective,
     score,
 )
-from quadgait.workflows.sweep import run_chunk, write_atomic
+from quadgait.workflows.sweep import ChunkMap, run_blocks, write_atomic
 
 __all__ = [
     "Vary",
@@ -209,18 +209,20 @@ def holdout_starts(spec: SearchSpec) -> np.ndarray:
     return np.random.SeedSequence([spec.seed, HOLDOUT]).generate_state(spec.holdout).astype(np.int64)
 
 
-def evaluate(spec: SearchSpec, unit: np.ndarray, generation: int, body: Body, starts: np.ndarray | None = None):
+def evaluate(spec: SearchSpec, unit: np.ndarray, generation: int, body: Body, starts: np.ndarray | None = None,
+             map_chunks: ChunkMap | None = None):
     """Scores [candidates] (aggregated over starts) and the per-run table of one generation,
     or of ``unit``'s candidates from the given ``starts``. Runs in batches of the search's
-    shape (population x seeds), so no new shape is compiled."""
+    shape (population x seeds), so no new shape is compiled; through ``map_chunks`` when given
+    (a Ray cluster: :func:`quadgait.workflows.sweep.run_blocks`)."""
     import pandas as pd
 
     if spec.objective in CANDIDATE_OBJECTIVES:
-        return evaluate_headline(spec, unit, generation, starts)
+        return evaluate_headline(spec, unit, generation, starts, map_chunks=map_chunks)
     sets = candidates_table(spec, unit, generation, starts)
     sweep_spec = spec.sweep_spec()
-    parts = [run_chunk(sweep_spec, sets.iloc[i:i + sweep_spec.chunk], body)
-             for i in range(0, len(sets), sweep_spec.chunk)]
+    blocks = [(k, sets.iloc[i:i + sweep_spec.chunk]) for k, i in enumerate(range(0, len(sets), sweep_spec.chunk))]
+    parts = run_blocks(sweep_spec, blocks, body, map_chunks)
     table = pd.concat(parts, ignore_index=True)
     table["score"] = score(table, spec.objective, spec.target, spec.gait_source)
     table["candidate"] = sets["candidate"].to_numpy()
@@ -251,8 +253,12 @@ def read_history(out: str | Path):
 
 
 def run_search(spec: SearchSpec, out: str | Path, *, overwrite: bool = False,
-               on_generation: Callable[[dict[str, Any]], None] | None = None) -> SearchReport:
+               on_generation: Callable[[dict[str, Any]], None] | None = None,
+               map_chunks: ChunkMap | None = None) -> SearchReport:
     """Run (or resume) a search into ``out``; returns the best candidate found.
+
+    ``map_chunks``: where each generation's candidates run (None: here; a Ray cluster:
+    :func:`quadgait.workflows.distributed.ray_map_chunks`); the numbers are the same.
 
     After each generation the optimiser, the history and ``best.toml`` are written
     atomically, so a kill loses at most the generation in flight and rerunning the
@@ -270,7 +276,7 @@ def run_search(spec: SearchSpec, out: str | Path, *, overwrite: bool = False,
     def step(state: dict[str, Any], g: int) -> tuple[dict[str, Any], dict[str, Any]]:
         es, history, best = state["es"], state["history"], state["best"]
         unit = np.clip(np.asarray(es.ask()), 0.0, 1.0)
-        scores, _ = evaluate(spec, unit, g, body)
+        scores, _ = evaluate(spec, unit, g, body, map_chunks=map_chunks)
         es.tell(list(unit), list(scores))
         i = int(np.argmin(scores))
         if g == 0:
@@ -293,7 +299,8 @@ def run_search(spec: SearchSpec, out: str | Path, *, overwrite: bool = False,
     if best.get("holdout_unit") is None or not np.array_equal(best["holdout_unit"], best["unit"]):
         held = math.nan
         if spec.holdout:
-            held = float(evaluate(spec, best["unit"][None], HOLDOUT, body, starts=holdout_starts(spec))[0][0])
+            held = float(evaluate(spec, best["unit"][None], HOLDOUT, body, starts=holdout_starts(spec),
+                                  map_chunks=map_chunks)[0][0])
         best = {**best, "holdout_score": held, "holdout_unit": best["unit"].copy()}
         atomic_pickle(state_path, {**state, "best": best})
     _write_best(out, spec, values_of(spec, best["unit"]), best, len(history), write_params)

@@ -75,6 +75,7 @@ __all__ = [
     "SweepError",
     "parse_axis",
     "design",
+    "run_blocks",
     "run_chunk",
     "run_sweep",
     "read_sweep",
@@ -413,6 +414,20 @@ def map_chunks_locally(spec: SweepSpec, blocks: list[tuple[int, Any]], body: Bod
     """Run chunks one after the other in this process: yields ``(index, table)``."""
     for k, block in blocks:
         yield k, run_chunk(spec, block, body)
+
+
+def run_blocks(spec: SweepSpec, blocks: list[tuple[int, Any]], body: Body, map_chunks: ChunkMap | None = None) -> list[Any]:
+    """The tables of ``blocks`` (``(index, sets)``), in the blocks' order, through ``map_chunks``
+    (:func:`map_chunks_locally` when None; a cluster's: :func:`quadgait.workflows.distributed.ray_map_chunks`).
+
+    The one way a search's or an atlas's generation (and the headline's runs) reach the engines,
+    here or on a cluster: the same tables either way.
+    """
+    tables = dict((map_chunks or map_chunks_locally)(spec, list(blocks), body))
+    missing = [k for k, _ in blocks if k not in tables]
+    if missing:
+        raise SweepError(f"{len(missing)} chunk(s) did not return: {missing[:5]}")
+    return [tables[k] for k, _ in blocks]
 
 
 def run_sweep(
