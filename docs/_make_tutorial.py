@@ -35,7 +35,7 @@ The four parts below:
 4. run one generation of a CMA-ES parameter search.
 
 Every cell uses the MuJoCo C engine (`engine="mujoco"`: float64 physics in threads, the
-controller in NumPy, no compile), the fast one on a CPU. The sizes come from the environment,
+controller compiled between steps, nothing for JAX to compile), the fast one on a CPU. The sizes come from the environment,
 so that CI can run this notebook tiny:
 
 | variable | default | meaning |

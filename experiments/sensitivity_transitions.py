@@ -10,8 +10,13 @@ it never cantered), and the script says how many did so.
 Writes ``docs/sensitivity/transitions.csv`` and ``docs/sensitivity/transitions.png`` and prints the
 tables; the same as ``quadgait sensitivity`` with the settings below (docs/sensitivity.md).
 
+``--replicates N``: every design point runs from N CPG starts and its output is their mean (the
+start's own effect, a lead or a flicker band, averages out of the elementary effects); the files
+then end in ``_rN``.
+
 Usage: python experiments/sensitivity_transitions.py [--out runs/sens_ramp] [--samples 8]
        python experiments/sensitivity_transitions.py --narrow --samples 20 --chunk 110 --out runs/sens_narrow
+       python experiments/sensitivity_transitions.py --narrow --samples 20 --replicates 3 --chunk 132 --out runs/sens_narrow_r3
 """
 
 from __future__ import annotations
@@ -43,12 +48,13 @@ def main() -> None:
     ap.add_argument("--samples", type=int, default=8)
     ap.add_argument("--narrow", action="store_true", help="The ranges of NARROW (about +/-10 %%).")
     ap.add_argument("--chunk", type=int, default=None, help="Ramps per chunk [the ramps' default, 8].")
+    ap.add_argument("--replicates", type=int, default=1, help="CPG starts per design point (its output: their mean).")
     args = ap.parse_args()
     spec = rp.ramp_spec(rp.RampSettings(speed_low=LOW, speed_high=HIGH, ramp_time=RAMP_TIME, hold=HOLD),
                         axes=tuple(sw.parse_axis(t) for t in (NARROW if args.narrow else VARY)), sampling="morris",
-                        samples=args.samples, engine="mujoco", chunk=args.chunk)
+                        samples=args.samples, replicates=args.replicates, engine="mujoco", chunk=args.chunk)
     report, windows, transitions = rp.run_ramp(spec, args.out)
-    print(f"{sw.n_sets(spec)} ramps of {spec.duration:g} s ({report.sets_run} run now, {report.chunks_skipped} chunks resumed)")
+    print(f"{sw.n_sets(spec)} ramps ({args.replicates} per design point) of {spec.duration:g} s ({report.sets_run} run now, {report.chunks_skipped} chunks resumed)")
     ids = sorted(windows["set_id"].unique())
     fell = int(windows.groupby("set_id")["leg_reached"].first().ne("complete").sum())
     frames, rows = [], []
@@ -62,7 +68,7 @@ def main() -> None:
         rows.append(frame.reset_index().assign(output=output, missing_value=missing,
                                                without=int(np.isnan(values).sum()), ramps=len(values), fell=fell))
     DOCS.mkdir(parents=True, exist_ok=True)
-    name = "transitions_narrow" if args.narrow else "transitions"
+    name = ("transitions_narrow" if args.narrow else "transitions") + (f"_r{args.replicates}" if args.replicates > 1 else "")
     pd.concat(rows, ignore_index=True).to_csv(DOCS / f"{name}.csv", index=False, float_format="%.4g")
     sa.bar_chart(frames, DOCS / f"{name}.png")
     print(f"wrote {DOCS / (name + '.csv')} and {DOCS / (name + '.png')}")

@@ -46,7 +46,7 @@ CPG_STARTS = ("random", "trot")
 # Physics engines (SimConfig.engine).
 ENGINES = {
     "mjx": "MuJoCo MJX (JAX, float32): CPG, PD and physics fused in one jitted, vmapped function",
-    "mujoco": "MuJoCo C (float64): all sets stepped in parallel threads, the controller in NumPy between steps",
+    "mujoco": "MuJoCo C (float64): all sets stepped in parallel parts, the controller compiled between steps",
 }
 # Swing/stance rules (SimConfig.swing_rule): docs/model.md, reading 3, and its alternative.
 SWING_RULES = ("flexor_over_extensor", "flexor_active")

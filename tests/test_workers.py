@@ -83,6 +83,18 @@ def test_the_compiled_step_equals_its_numpy_source_step_by_step():
     assert fields["fell"][3, 0] == 7 and np.array_equal(got[0][2], state[2])  # frozen at its last finite state
 
 
+def test_a_kernel_reads_shared_rows_for_every_set_and_may_write_over_its_inputs():
+    kernel = compile_kernel(lambda x, y: (x * 2.0 + y, x > y, np.maximum(x, np.nan)), (np.zeros(3), np.float64(1.0)),
+                            shared=(False, True), name="test_shared")
+    x = np.arange(6.0).reshape(2, 3)
+    y = np.array([[2.5]])
+    above, nan = np.zeros((2, 3), bool), np.zeros((2, 3))
+    kernel(x, y, x, above, nan)  # the first output over its own input x
+    assert x.tolist() == [[2.5, 4.5, 6.5], [8.5, 10.5, 12.5]]
+    assert above.tolist() == [[False, False, False], [True, True, True]]
+    assert np.isnan(nan).all()  # maximum propagates NaN, as NumPy's and JAX's do
+
+
 def test_the_kernel_generator_refuses_what_it_does_not_write_out():
     with pytest.raises(KernelError, match="scalars and vectors only"):
         compile_kernel(lambda x: x @ x, (np.zeros((2, 2)),))

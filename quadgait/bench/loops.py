@@ -295,3 +295,107 @@ def rollout_open_loop(body: Any, batch: int, steps: int, nthread: int, replay: n
         pool.close()
     return result
 
+
+
+# --- scaling of the MuJoCo C engine: time shares per step, workers, the stateful batch ---
+
+def part_shares(body: Any, config: Any, parts: tuple[int, ...], kernel: str = "compiled") -> dict[int, dict[str, float]]:
+    """Per step of one part of P sets on one thread, for each P of ``parts``: ms in the physics calls (GIL
+    released), in the step between them (the compiled kernel, :mod:`quadgait.engines.kernels`: GIL released
+    but for its call; ``kernel="numpy"``: the same step in NumPy, GIL held) and in the rest of the loop
+    (Python, GIL held), from :func:`quadgait.engines.mujoco_c.part_timings`."""
+    from quadgait.engines.mujoco_c import part_timings
+
+    part_timings(body, config, bench_params(parts[0]), np.arange(parts[0]), kernel)  # compiled (or loaded) first
+    out = {}
+    for p in parts:
+        t = part_timings(body, config, bench_params(p), np.arange(p), kernel)
+        n = t["steps"]
+        physics, step, python = (1e3 * t[k] / n for k in ("physics_s", "kernel_s", "python_s"))
+        held = step + python  # the compiled step holds it for its call (counted whole: errs slow), the NumPy step throughout
+        out[p] = {"physics_ms": physics, "kernel_ms": step, "python_ms": python,
+                  "gil_share": held / (physics + step + python)}
+    return out
+
+
+def predicted_scaling(shares: dict[int, dict[str, float]], batch: int, cores: tuple[int, ...]) -> dict[int, dict[str, float]]:
+    """The rate the measured shares predict on N cores for a batch of ``batch`` sets in N parts of P = batch / N.
+
+    A model, not a measurement. Per step of a part: t = physics + kernel + python (ms), of which
+    g = kernel + python holds the GIL (the kernel's call does; counting all of it errs on the slow side).
+    N threads share one GIL: rate = N P / max(t, N g). N worker processes each have their own:
+    rate = N P / t. Each as a fraction of physics alone on N cores (N P / physics): physics / max(t, N g)
+    and physics / t. Memory bandwidth and turbo, which also slow physics alone, are left out.
+    """
+    out = {}
+    for n in cores:
+        p = batch // n
+        if p not in shares:
+            continue
+        s = shares[p]
+        t = s["physics_ms"] + s["kernel_ms"] + s["python_ms"]
+        g = s["kernel_ms"] + s["python_ms"]
+        out[n] = {"part": p,
+                  "threads_steps_per_s": n * p / max(t, n * g) * 1e3, "threads_over_physics": s["physics_ms"] / max(t, n * g),
+                  "processes_steps_per_s": n * p / t * 1e3, "processes_over_physics": s["physics_ms"] / t}
+    return out
+
+
+def batch_versus_rollout(body: Any, batch: int, steps: int, nthread: int, replay: np.ndarray) -> dict[str, float]:
+    """Steps/s of the replayed controls stepped one step per call: ``mujoco.rollout`` (state in and out, as
+    the MuJoCo C engine calls it) and MuJoCo 4's stateful ``mujoco.batch.Batch`` (persistent data, controls
+    written to its bound ``ctrl``, ``step()``), both on ``nthread`` threads; best of two runs each."""
+    import mujoco
+    import mujoco.batch as mj_batch
+    from mujoco import rollout as mj_rollout
+
+    from quadgait.engines.mujoco_c import engine_model
+
+    m = engine_model(body)
+    d = mujoco.MjData(m)
+    d.qpos[:] = body.home_qpos
+    mujoco.mj_forward(m, d)
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    state0 = np.empty(mujoco.mj_stateSize(m, spec))
+    mujoco.mj_getState(m, d, state0, spec)
+    qvel = slice(1 + m.nq, 1 + m.nq + m.nv)
+    pool = mj_rollout.Rollout(nthread=nthread)
+    datas = [mujoco.MjData(m) for _ in range(max(1, nthread))]
+    models = [m] * batch
+
+    def rollout_steps() -> None:
+        state, nxt = np.tile(state0, (batch, 1)), np.empty((batch, state0.size))
+        sensors, ctrl, warm = np.empty((batch, m.nsensordata)), np.empty((batch, 1, m.nu)), np.zeros((batch, m.nv))
+        for i in range(steps):
+            ctrl[:, 0] = replay[i]
+            pool.rollout(models, datas, state, ctrl, nstep=1, skip_checks=True,
+                         control_spec=mujoco.mjtState.mjSTATE_CTRL.value, initial_warmstart=warm, state=nxt,
+                         sensordata=sensors)
+            warm = (nxt[:, qvel] - state[:, qvel]) / m.opt.timestep
+            state, nxt = nxt, state
+
+    sims = mj_batch.Batch(m, batch, nthread=nthread, persistent=True)
+    ctrl_view, qpos_view = sims.bind("ctrl"), sims.bind("qpos")
+    sims.bind("sensordata")
+
+    def batch_steps() -> None:
+        sims.reset()
+        qpos_view[:] = body.home_qpos
+        sims.forward()
+        for i in range(steps):
+            ctrl_view[:] = replay[i]
+            sims.step()
+
+    try:
+        rollout_s = min(_timed(rollout_steps) for _ in range(2))
+        batch_s = min(_timed(batch_steps) for _ in range(2))
+    finally:
+        pool.close()
+    return {"rollout_nstep1_steps_per_s": batch * steps / rollout_s, "batch_step_steps_per_s": batch * steps / batch_s,
+            "batch_over_rollout": rollout_s / batch_s, "nthread": nthread}
+
+
+def _timed(call: Callable[[], Any]) -> float:
+    t0 = time.perf_counter()
+    call()
+    return time.perf_counter() - t0

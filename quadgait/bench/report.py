@@ -29,8 +29,11 @@ from quadgait.bench.child import (
 from quadgait.bench.loops import (
     ClosedLoop,
     Physics,
+    batch_versus_rollout,
     bench_config,
     log_line,
+    part_shares,
+    predicted_scaling,
     python_loop,
     replay_controls,
     rollout_open_loop,
@@ -48,7 +51,10 @@ from quadgait.bench.settings import (
     REFERENCE_BATCH,
     REPLAY_ROUNDS,
     ROLLOUT_BATCHES,
+    SCALING_CORES,
+    SCALING_PARTS,
 )
+from quadgait.execution import Execution, using
 
 
 def run_benchmark(
@@ -155,11 +161,17 @@ def run_benchmark(
         rollout: dict[int, dict[str, Any]] = {}
         closed: dict[int, dict[str, Any]] = {}
         paired: dict[int, list[float]] = {}  # closed loop / replay of each round, measured seconds apart
+        workers: dict[int, dict[int, dict[str, Any]]] = {}  # batch -> worker processes -> the closed loop in them
+        worker_counts = tuple(sorted({1, nthread}))
         c_config = dataclasses.replace(config, engine="mujoco")
         for b in sorted(set(rollout_batches) | (set(batches) if want_c else set())):
             job = ClosedLoop(body, c_config, b) if want_c else None
             if job is not None:
                 job.compile()  # the first call: sensor model, thread pool, code paths
+                if b in rollout_batches:
+                    for w in worker_counts:  # start the worker processes, load the kernel in them
+                        with using(Execution(workers=w, kind="process")):
+                            job.call()
             for _ in range(REPLAY_ROUNDS if b in rollout_batches else 1):
                 r = m = None
                 if b in rollout_batches:
@@ -172,12 +184,40 @@ def run_benchmark(
                         closed[b] = m
                 if r is not None and m is not None:
                     paired.setdefault(b, []).append(m["steps_per_s"] / r["replay_steps_per_s"])
+                    for w in worker_counts:
+                        with using(Execution(workers=w, kind="process")):
+                            mw = job.measure()
+                        if w not in workers.setdefault(b, {}) or mw["steps_per_s"] > workers[b][w]["steps_per_s"]:
+                            workers[b][w] = mw
             if b in rollout:
                 log(f"rollout  B={b:5d}: {rollout[b]['steps_per_s']:10.0f} steps/s on {nthread} threads "
                     f"(replayed walk {rollout[b]['replay_steps_per_s']:.0f})")
             if b in closed:
                 log(f"mujoco   B={b:5d}: {closed[b]['steps_per_s']:10.0f} env-steps/s closed loop (MuJoCo C engine)")
+            for w, mw in workers.get(b, {}).items():
+                log(f"mujoco   B={b:5d}: {mw['steps_per_s']:10.0f} env-steps/s in {w} worker process(es)")
         timings["rollout_and_mujoco_closed_loop"] = time.perf_counter() - t0
+
+        # (f) scaling of the MuJoCo C engine: per-step time shares of one part on one thread, the model's
+        # prediction for more cores from them, and the stateful mujoco.batch.Batch against rollout's steps.
+        shares: dict[int, dict[str, float]] = {}
+        shares_numpy: dict[int, dict[str, float]] = {}
+        predicted: dict[int, dict[str, float]] = {}
+        stateful: dict[str, float] = {}
+        if want_c:
+            t0 = time.perf_counter()
+            parts = QUICK["scaling_parts"] if quick else SCALING_PARTS
+            shares = part_shares(body, c_config, parts)
+            shares_numpy = part_shares(body, c_config, parts, kernel="numpy")
+            ref_batch = max(parts) if quick else REFERENCE_BATCH
+            predicted = predicted_scaling(shares, ref_batch, SCALING_CORES)
+            for p, sh in shares.items():
+                log(f"shares   P={p:5d}: physics {sh['physics_ms']:.3f} ms, kernel {sh['kernel_ms']:.3f} ms, "
+                    f"python {sh['python_ms']:.3f} ms per step (GIL held {sh['gil_share'] * 100:.1f} %)")
+            stateful = batch_versus_rollout(body, rollout_batches[-1], total_steps, nthread, controls)
+            log(f"stateful batch: {stateful['batch_step_steps_per_s']:.0f} steps/s against rollout's "
+                f"{stateful['rollout_nstep1_steps_per_s']:.0f} one step per call")
+            timings["scaling"] = time.perf_counter() - t0
 
         # (d) compile: a new process with an empty persistent cache, then one with it filled.
         t0 = time.perf_counter()
@@ -256,12 +296,23 @@ def run_benchmark(
         "mjx_physics_over_rollout": physics_rate.get(ref_b, math.nan) / ref_rollout,
         "compile_cached_s": warm["first_call_s"],
     }
+    ref_workers = workers.get(roll_b, {})
+    ratios["workers_over_rollout_replay"] = (ref_workers[max(ref_workers)]["steps_per_s"] / ref_replay
+                                             if ref_workers else math.nan)
+    ratios["threads_over_rollout_replay"] = ref_closed / ref_replay
+    for n in (16, 64):
+        ratios[f"predicted_over_physics_{n}_cores"] = predicted.get(n, {}).get("processes_over_physics", math.nan)
     meets = meets_goals(ratios, engines)
     machine["loadavg_end"] = list(os.getloadavg())
     default_samples = SimConfig().steps(body)[2]
     result = {
         "fused_steps_per_s": fused_rate,
         "mujoco_closed_loop_steps_per_s": closed_rate,
+        "mujoco_workers_steps_per_s": {b: {w: v["steps_per_s"] for w, v in ws.items()} for b, ws in workers.items()},
+        "mujoco_part_shares": shares,
+        "mujoco_part_shares_numpy_step": shares_numpy,
+        "mujoco_predicted_scaling": predicted,
+        "mujoco_stateful_batch": stateful,
         "mjx_physics_steps_per_s": physics_rate,
         "mjx_physics_replay_steps_per_s": replay_rate,
         "mjx_physics_full_solver_steps_per_s": full_rate,
@@ -376,6 +427,32 @@ def format_report(result: dict[str, Any]) -> str:
             f"mujoco.rollout open loop, B={b}, {s['rollout_threads']} threads: {_fmt_rate(rollout[b])} zero ctrl, "
             f"{_fmt_rate(rollout_replay.get(b, na))} replayed"
         )
+    workers = {int(b): {int(w): v for w, v in ws.items()} for b, ws in result.get("mujoco_workers_steps_per_s", {}).items()}
+    for b, ws in sorted(workers.items()):
+        lines.append(f"mujoco C closed loop, B={b}: {_fmt_rate(closed.get(b, na))} in {s['rollout_threads']} threads; "
+                     + ", ".join(f"{_fmt_rate(v).strip()} in {w} worker process{'es' if w > 1 else ''}" for w, v in sorted(ws.items())))
+    shares = {int(p): v for p, v in result.get("mujoco_part_shares", {}).items()}
+    if shares:
+        lines += ["", "MuJoCo C, one part of P sets on one thread, per step (ms): physics (GIL released), compiled step, "
+                  "rest of the loop; the GIL-held share is (step + rest) / all"]
+        numpy_step = {int(p): v for p, v in result.get("mujoco_part_shares_numpy_step", {}).items()}
+        lines += [f"  P={p:5d}  physics {v['physics_ms']:7.3f}  step {v['kernel_ms']:6.3f}  rest {v['python_ms']:6.3f}  "
+                  f"GIL held {v['gil_share'] * 100:5.1f} %"
+                  + (f"   (the step in NumPy: {numpy_step[p]['kernel_ms']:.3f} ms, GIL held "
+                     f"{numpy_step[p]['gil_share'] * 100:.1f} %)" if p in numpy_step else "")
+                  for p, v in sorted(shares.items())]
+    predicted = {int(n): v for n, v in result.get("mujoco_predicted_scaling", {}).items()}
+    if predicted:
+        lines += ["model (quadgait.bench.loops.predicted_scaling): t = physics + step + rest, g = step + rest per step of a "
+                  "part of P = B/N; N threads N P / max(t, N g), N processes N P / t; as a fraction of physics alone"]
+        lines += [f"  N={n:3d} (P={v['part']:5d})  threads {_fmt_rate(v['threads_steps_per_s'])} = "
+                  f"{v['threads_over_physics']:.2f} x   processes {_fmt_rate(v['processes_steps_per_s'])} = "
+                  f"{v['processes_over_physics']:.2f} x" for n, v in sorted(predicted.items())]
+    stateful = result.get("mujoco_stateful_batch") or {}
+    if stateful:
+        lines.append(f"mujoco.batch.Batch step(): {_fmt_rate(stateful['batch_step_steps_per_s'])} against mujoco.rollout "
+                     f"one step per call {_fmt_rate(stateful['rollout_nstep1_steps_per_s'])} "
+                     f"({stateful['batch_over_rollout']:.2f} x), {stateful['nthread']} threads")
     lines += [
         f"compile, first call of B={s['compile_batch']} ({s.get('compile_measured_in', 'new process')}): "
         f"{result['compile_s']:.1f} s; in a new process with a warm persistent cache: {result['compile_cached_s']:.1f} s",
@@ -400,6 +477,13 @@ def format_report(result: dict[str, Any]) -> str:
         f"{GOALS['mujoco_over_python_loop']:>22}  {mark('mujoco_over_python_loop')}",
         f"  compile, warm cache     {ratios['compile_cached_s']:6.2f}s   goal {GOALS['compile_cached_s']:>22}  "
         f"{mark('compile_cached_s')}",
+        f"  mujoco C workers/replay {ratios.get('workers_over_rollout_replay', na):7.2f}   goal "
+        f"{GOALS['workers_over_rollout_replay']:>22}  {mark('workers_over_rollout_replay')}  "
+        f"(threads {ratios.get('threads_over_rollout_replay', na):.2f})",
+        f"  model, 16 cores         {ratios.get('predicted_over_physics_16_cores', na):7.2f}   goal "
+        f"{GOALS['predicted_over_physics_16_cores']:>22}  {mark('predicted_over_physics_16_cores')}",
+        f"  model, 64 cores         {ratios.get('predicted_over_physics_64_cores', na):7.2f}   goal "
+        f"{GOALS['predicted_over_physics_64_cores']:>22}  {mark('predicted_over_physics_64_cores')}",
         f"wall time {result['wall_s']:.0f} s",
     ]
     return "\n".join(lines)

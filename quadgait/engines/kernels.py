@@ -29,6 +29,7 @@ from pathlib import Path
 from typing import Any
 
 import jax
+import jax.extend.core
 import numpy as np
 
 from quadgait import cache

@@ -1,11 +1,15 @@
-"""The MuJoCo C engine: float64 physics for all B sets in parallel threads, the one controller in NumPy.
+"""The MuJoCo C engine: float64 physics for all B sets in parallel parts, the one controller compiled between steps.
 
-``SimConfig(engine="mujoco")``. The batch is split into one contiguous part per core, each
-run by its own Python thread. Each physics step of a part is one ``mujoco.rollout`` call,
-one step long, on that thread (its C loop sets each set's state, steps it, and copies the
-new state and sensors out, with the GIL released); between calls the controller
-(:mod:`quadgait.model.controller`, the same functions the fused MJX step traces) runs on all the
-part's sets at once in NumPy, float64.
+``SimConfig(engine="mujoco")``. The batch is split into contiguous parts (one per core by
+default; :mod:`quadgait.execution`: in threads, or in worker processes, :mod:`.workers`). Each
+physics step of a part is one ``mujoco.rollout`` call, one step long, on that part's thread
+(its C loop sets each set's state, steps it, and copies the new state and sensors out, with
+the GIL released); between calls :func:`_part_step` runs on all the part's sets: the engine's
+fault, fall and record rules and the controller (:mod:`quadgait.model.controller`, the same
+functions the fused MJX step traces), float64. It is written once on either array library and
+runs as a numba kernel generated from its own JAX trace (:mod:`.kernels`; the GIL released, a
+few microseconds of Python per step), or in NumPy (``Execution(kernel="numpy")``, the
+reference: the two give the same numbers, bit for bit on the bundled body).
 
 - Foot loads come from one touch sensor per foot (a sphere site 1.5 x the foot's radius
   around it: the normal force of the foot's contacts, as the MJX engine's

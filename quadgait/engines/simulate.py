@@ -3,7 +3,7 @@
 Two engines run the same controller (:mod:`quadgait.model.controller`), chosen by
 ``SimConfig.engine``: ``"mjx"`` (the default) fuses it with ``mjx.step`` in one jitted,
 vmapped function (float32, :mod:`quadgait.engines.mjx`); ``"mujoco"`` steps MuJoCo C physics
-(float64) for all sets in parallel threads with the controller in NumPy between steps
+(float64) for all sets in parallel parts (threads or worker processes) with the controller compiled between steps
 (:mod:`quadgait.engines.mujoco_c`). Both return the same :class:`~quadgait.engines.common.Rollout`.
 
 One control update per physics step (Euler, dt = 1 ms by default): read the hip angles,
