@@ -12,12 +12,13 @@ import pytest
 from quadgait.cli import main
 from quadgait.inputs.paramfile import read_params
 from quadgait.workflows import search as se
+from quadgait.workflows import sweep as sw
 
 
 def _fake_evaluate(optimum, holdout_penalty=0.0):
     """A synthetic objective on the unit cube: squared distance to `optimum` (plus
     `holdout_penalty` on the held-out starts, as a search's luck would have it)."""
-    def evaluate(spec, unit, generation, body, starts=None):
+    def evaluate(spec, unit, generation, body, starts=None, map_chunks=None):
         scores = np.sum((unit - np.asarray(optimum)) ** 2, axis=1) + (holdout_penalty if starts is not None else 0.0)
         return scores, pd.DataFrame({"score": scores})
     return evaluate
@@ -170,7 +171,7 @@ def test_held_out_starts_run_every_start_of_the_best(monkeypatch):
         calls.append((len(sets), sweep_spec.chunk, list(sets["seed"])))
         return pd.DataFrame({"speed_mps": np.ones(len(sets)), "fell": False, "diverged": False})
 
-    monkeypatch.setattr(se, "run_chunk", fake_run_chunk)
+    monkeypatch.setattr(sw, "run_chunk", fake_run_chunk)  # what run_blocks runs each chunk with, here
     spec = se.SearchSpec(vary=(se.parse_vary("k2=0:0.2"),), population=2, seeds=1, target=1.0, holdout=5)
     scores, table = se.evaluate(spec, np.array([[0.5]]), se.HOLDOUT, None, starts=se.holdout_starts(spec))
     assert [c[0] for c in calls] == [2, 2, 1] and all(c[1] == 2 for c in calls)

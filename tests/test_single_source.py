@@ -140,13 +140,19 @@ def test_the_bench_goals_are_stated_once():
         "fused_over_python_loop": ">= 4.0",
         "mujoco_over_python_loop": ">= 4.0",
         "compile_cached_s": "< 3.0",
+        "workers_over_rollout_replay": ">= 0.9 (2 workers)",
+        "predicted_over_physics_16_cores": ">= 0.8 (model)",
+        "predicted_over_physics_64_cores": ">= 0.8 (model)",
     }
     ratios = {"best_engine_over_rollout_replay": 0.95, "fused_over_rollout_replay": 0.4,
               "controller_overhead": {1: 0.01, 256: 0.06}, "fused_over_python_loop": 4.0,
-              "mujoco_over_python_loop": math.nan, "compile_cached_s": 0.5}
+              "mujoco_over_python_loop": math.nan, "compile_cached_s": 0.5, "workers_over_rollout_replay": 0.93,
+              "predicted_over_physics_16_cores": 0.79, "predicted_over_physics_64_cores": 0.94}
     assert meets_goals(ratios, ("mjx", "mujoco")) == {
         "best_engine_over_rollout_replay": True, "fused_over_rollout_replay": False, "controller_overhead": False,
         "fused_over_python_loop": True, "mujoco_over_python_loop": False, "compile_cached_s": True,
+        "workers_over_rollout_replay": True, "predicted_over_physics_16_cores": False,
+        "predicted_over_physics_64_cores": True,
     }
     only_c = meets_goals({**ratios, "controller_overhead": {}}, ("mujoco",))
     assert only_c["best_engine_over_rollout_replay"] is True and only_c["mujoco_over_python_loop"] is False

@@ -84,7 +84,9 @@ def test_the_compiled_step_equals_its_numpy_source_step_by_step():
 
 
 def test_a_kernel_reads_shared_rows_for_every_set_and_may_write_over_its_inputs():
-    kernel = compile_kernel(lambda x, y: (x * 2.0 + y, x > y, np.maximum(x, np.nan)), (np.zeros(3), np.float64(1.0)),
+    import jax.numpy as jnp
+
+    kernel = compile_kernel(lambda x, y: (x * 2.0 + y, x > y, jnp.maximum(x, jnp.nan)), (np.zeros(3), np.float64(1.0)),
                             shared=(False, True), name="test_shared")
     x = np.arange(6.0).reshape(2, 3)
     y = np.array([[2.5]])
