@@ -36,7 +36,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from quadgait.analysis.naming import family
+from quadgait.analysis.naming import GAIT_CHANGES, family
 from quadgait.inputs.schedule import load_schedule
 from quadgait.workflows import sweep as sw
 
@@ -125,7 +125,7 @@ def hysteresis_bands(k2: float, path: Path = RAMPS) -> list[dict]:
     h = pd.read_csv(path)
     h = h[np.isclose(h["load_feedback_gain"], k2)]
     out = []
-    for slow, fast in (("walk", ("trot",)), ("trot", ("canter", "gallop_transverse", "gallop_rotary"))):
+    for slow, fast in GAIT_CHANGES.values():
         rows = h[(h["from"] == slow) & h["to"].isin(fast)]
         if rows.empty:
             continue

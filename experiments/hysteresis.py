@@ -25,6 +25,7 @@ import numpy as np
 import pandas as pd
 
 from quadgait.analysis import windows as win
+from quadgait.analysis.naming import FAST_FAMILIES, GAIT_CHANGES
 from quadgait.viz.plot import ramp_ribbons
 from quadgait.workflows import ramp as rp
 from quadgait.workflows import sweep as sw
@@ -33,8 +34,8 @@ ROOT = Path(__file__).resolve().parent.parent
 K2 = (0.16, 0.23137413858955785, 0.3)  # around the bundled schedule's one k2 (0.231)
 RAMP_TIMES = (20.0, 40.0, 80.0)
 LOW, HIGH, HOLD = 0.3, 1.9, 5.0  # the bundled schedule's range
-FAST = ("canter", "gallop_transverse", "gallop_rotary")
-PAIRS = {"walk <-> trot": ("walk", ("trot",)), "trot <-> canter/gallop": ("trot", FAST)}
+FAST = FAST_FAMILIES
+PAIRS = {"walk <-> trot": GAIT_CHANGES["walk-trot"], "trot <-> canter/gallop": GAIT_CHANGES["trot-canter"]}
 
 
 def ramps(work: Path, replicates: int) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]:

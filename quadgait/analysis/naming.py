@@ -191,6 +191,15 @@ FAMILIES: dict[str, tuple[str, ...]] = {
 }
 
 
+# The two gait changes of the paper's headline, as (the family left, the families it changes to): out of
+# the walk into the trot, and out of the trot into a canter or a gallop. The ramps' hysteresis
+# (experiments/hysteresis.py), the sensitivity outputs (quadgait.workflows.sensitivity.TRANSITIONS) and
+# the cost-of-transport bands (experiments/cost_of_transport.py) read them here.
+FAST_FAMILIES = ("canter", "gallop_transverse", "gallop_rotary")
+GAIT_CHANGES: dict[str, tuple[str, tuple[str, ...]]] = {"walk-trot": ("walk", ("trot",)),
+                                                         "trot-canter": ("trot", FAST_FAMILIES)}
+
+
 def family(name: str) -> str:
     """A gait's family: ``walk`` for both walks, the name without its lead for canters and
     gallops (``canter_left`` -> ``canter``), else the name itself (``trot``, ``fell``). What a

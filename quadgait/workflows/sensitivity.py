@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from quadgait.analysis.naming import GAIT_CHANGES
 from quadgait.errors import QuadgaitError
 from quadgait.workflows.design import DESIGN_POINTS, SweepSpec, design, salib_problem
 
@@ -36,9 +37,9 @@ CONFIDENCE = 0.95
 RESAMPLES = 1000
 # transition:NAME outputs: the family a ramp leaves going up, and the families it may change to (None: any;
 # walk-end reads a walk that gives way to a band of footfall canters before the trot too)
-TRANSITIONS = {"walk-trot": ("walk", ("trot",)),
+TRANSITIONS = {"walk-trot": GAIT_CHANGES["walk-trot"],  # quadgait.analysis.naming.GAIT_CHANGES
                "walk-end": ("walk", None),
-               "trot-canter": ("trot", ("canter", "gallop_transverse", "gallop_rotary"))}
+               "trot-canter": GAIT_CHANGES["trot-canter"]}
 
 
 class SensitivityError(QuadgaitError):
