@@ -5,7 +5,8 @@ ramp 0.3 -> 1.9 -> 0.3 m/s along the bundled schedule (40 s each way, 5 s holds,
 CPG start), the outputs the commands where walk -> trot and trot -> canter settle going up, and where the
 walk ends going up (walk-end: also when a band of footfall canters follows it). A ramp without the
 change counts as the end of the range it did not reach (the walk's: 0.3 m/s; trot -> canter: 1.9 m/s,
-it never cantered), and the script says how many did so.
+it never cantered), and the script says how many did so. Also the uncensored outputs ``up-share:walk``,
+``up-share:trot`` and ``up-share:canter``: the share of each ramp's up-going windows in that family.
 
 Writes ``docs/sensitivity/transitions.csv`` and ``docs/sensitivity/transitions.png`` and prints the
 tables; the same as ``quadgait sensitivity`` with the settings below (docs/sensitivity.md).
@@ -40,6 +41,8 @@ NARROW = ("k2=0.2:0.26", "k1=2.7:3.3", "T_a=0.54:0.66", "b=2.7:3.3", "trunk_mass
           "pitch_inertia_ratio=0.99:1.21")
 LOW, HIGH, RAMP_TIME, HOLD = 0.3, 1.9, 40.0, 5.0
 MISSING = {"transition:walk-trot": LOW, "transition:walk-end": LOW, "transition:trot-canter": HIGH}
+# Uncensored outputs: the share of each ramp's up-going windows in a family (defined for every ramp).
+SHARES = ("up-share:walk", "up-share:trot", "up-share:canter")
 
 
 def main() -> None:
@@ -67,6 +70,14 @@ def main() -> None:
         frames.append(frame)
         rows.append(frame.reset_index().assign(output=output, missing_value=missing,
                                                without=int(np.isnan(values).sum()), ramps=len(values), fell=fell))
+    for output in SHARES:
+        values = sa.share_values(windows, ids, output)
+        print(f"{output}: mean {np.nanmean(values):.3f} over {len(values)} ramps")
+        frame = sa.analyze(windows, spec, output, transitions=transitions)
+        print(frame.round(3).to_string())
+        frames.append(frame)
+        rows.append(frame.reset_index().assign(output=output, missing_value=np.nan, without=0, ramps=len(values),
+                                               fell=fell))
     DOCS.mkdir(parents=True, exist_ok=True)
     name = ("transitions_narrow" if args.narrow else "transitions") + (f"_r{args.replicates}" if args.replicates > 1 else "")
     pd.concat(rows, ignore_index=True).to_csv(DOCS / f"{name}.csv", index=False, float_format="%.4g")

@@ -71,6 +71,9 @@ def test_morris_screening_ranks_the_ishigami_inputs():
     (["--vary", "k2=0:0.2", "--output", "transition:walk-trot", "--samples", "2"], "needs --ramp-speed LO:HI"),
     (["--vary", "k2=0:0.2", "--output", "transition:walk-gallop", "--samples", "2", "--ramp-speed", "0.3:1.9"],
      "unknown transition"),
+    (["--vary", "k2=0:0.2", "--output", "up-share:trot", "--samples", "2"], "needs --ramp-speed LO:HI"),
+    (["--vary", "k2=0:0.2", "--output", "up-share:amble", "--samples", "2", "--ramp-speed", "0.3:1.9"],
+     "unknown gait family in --output 'up-share:amble'"),
     (["--vary", "k2=0:0.2", "--samples", "2", "--ramp-speed", "0.3:1.9", "--duration", "5"],
      "--duration does not apply to a ramp study"),
 ])
@@ -103,3 +106,19 @@ def test_a_transition_output_is_where_the_ramp_settles_going_up():
         sa.output_values(windows, "transition:trot-canter", 1, transitions=transitions)
     np.testing.assert_allclose(  # pairs of consecutive sets: (1.6 + 1.9) / 2, (1.7 + 1.9) / 2
         sa.output_values(windows, "transition:trot-canter", 2, missing=1.9, transitions=transitions), [1.75, 1.8])
+
+
+def test_an_up_share_output_is_the_share_of_the_up_going_windows_in_a_family():
+    """up-share:FAMILY: per set the fraction of its up-going windows whose gait is in FAMILY (both walks, both
+    canter leads count); the down-going windows do not count; defined for a set that never changes gait."""
+    windows = pd.DataFrame({
+        "set_id": [0, 0, 0, 0, 0, 0, 1, 1, 1, 2],
+        "direction": ["up", "up", "up", "up", "down", "down", "up", "up", "down", "up"],
+        "gait": ["walk_lateral", "walk_diagonal", "trot", "canter_left", "trot", "trot", "trot", "canter_right",
+                 "walk_diagonal", "trot"],
+    })
+    np.testing.assert_array_equal(sa.share_values(windows, [0, 1, 2, 3], "up-share:walk"), [0.5, 0.0, 0.0, np.nan])
+    np.testing.assert_array_equal(sa.share_values(windows, [0, 1, 2], "up-share:trot"), [0.25, 0.5, 1.0])
+    np.testing.assert_array_equal(sa.share_values(windows, [0, 1, 2], "up-share:canter"), [0.25, 0.5, 0.0])
+    np.testing.assert_allclose(  # design points of 3 replicates: the mean of their shares
+        sa.output_values(windows, "up-share:trot", 3, transitions=pd.DataFrame()), [(0.25 + 0.5 + 1.0) / 3])

@@ -414,11 +414,12 @@ def plot_profile(out_dir, x, by, output, gait_source) -> None:
                    "morris: Morris screening (N trajectories of D + 1 points), cheaper.")
 @click.option("--samples", type=int, default=64, show_default=True,
               help="N: base samples (sobol: a power of 2) or trajectories (morris).")
-@click.option("--output", "outputs", multiple=True, metavar="COLUMN|family:NAME|transition:NAME",
+@click.option("--output", "outputs", multiple=True, metavar="COLUMN|family:NAME|transition:NAME|up-share:NAME",
               help="What to attribute: a column of the table (speed_mps, cot, froude, ...), family:NAME, the "
                    "share of a point's starts in that gait family, or with --ramp-speed transition:walk-trot, "
                    "transition:trot-canter or transition:walk-end, the command where that change settles "
-                   "going up. Repeatable [speed_mps; with --ramp-speed all three transitions].")
+                   "going up, or up-share:NAME, the share of the up-going windows in that family. "
+                   "Repeatable [speed_mps; with --ramp-speed all three transitions].")
 @click.option("--ramp-speed", "ramp_speed", metavar="LO:HI", default=None,
               help="Make every design point a speed ramp LO -> HI -> LO along the schedule (quadgait ramp's course).")
 @click.option("--ramp-time", type=float, default=40.0, show_default=True, help="With --ramp-speed: seconds each way.")
@@ -455,7 +456,7 @@ def sensitivity(vary_texts, method, samples, outputs, ramp_speed, ramp_time, hol
     outputs = outputs or (tuple(f"transition:{n}" for n in sa.TRANSITIONS) if ramp_speed else ("speed_mps",))
     for output in outputs:  # a bad family or transition is refused before the design runs
         sa.check_output(output)
-        if output.startswith("transition:") and not ramp_speed:
+        if sa.ramp_output(output) and not ramp_speed:
             raise QuadgaitError(f"--output {output} needs --ramp-speed LO:HI (a study of speed ramps)")
     transitions = None
     if ramp_speed:

@@ -15,7 +15,11 @@ whose footfall gait is in that family (:func:`quadgait.analysis.naming.family`),
 whose sets are speed ramps (:func:`quadgait.workflows.ramp.ramp_spec`), ``transition:NAME`` of
 :data:`TRANSITIONS`: the speed command where that change settles going up (:func:`transition_values`,
 as the ``up_command`` of :func:`quadgait.workflows.ramp.hysteresis`); ``walk-end`` is where the walk
-ends going up, whatever follows it.
+ends going up, whatever follows it; or ``up-share:<family>``: the share of the ramp's up-going
+analysis windows (the start hold, the ramp up, the top hold) whose gait is in that family
+(:func:`share_values`). A transition is censored (a ramp without the change has none); a share is
+defined for every ramp and integrates the flicker around a change instead of reading its last
+switch.
 """
 
 from __future__ import annotations
@@ -29,8 +33,8 @@ from quadgait.analysis.naming import GAIT_CHANGES
 from quadgait.errors import QuadgaitError
 from quadgait.workflows.design import DESIGN_POINTS, SweepSpec, design, salib_problem
 
-__all__ = ["SensitivityError", "METHODS", "TRANSITIONS", "check_output", "transition_values", "output_values",
-           "analyze", "bar_chart"]
+__all__ = ["SensitivityError", "METHODS", "TRANSITIONS", "check_output", "ramp_output", "transition_values",
+           "share_values", "output_values", "analyze", "bar_chart"]
 
 METHODS = tuple(DESIGN_POINTS)  # "sobol", "morris"
 CONFIDENCE = 0.95
@@ -58,6 +62,28 @@ def check_output(output: str) -> None:
     if output.startswith("transition:") and output.split(":", 1)[1] not in TRANSITIONS:
         raise SensitivityError(f"unknown transition in --output {output!r}; known: "
                                f"{', '.join('transition:' + n for n in TRANSITIONS)}")
+    if output.startswith("up-share:"):
+        known = sorted({family(g) for g in GAIT_NAMES})
+        if output.split(":", 1)[1] not in known:
+            raise SensitivityError(f"unknown gait family in --output {output!r}; known: {', '.join(known)}")
+
+
+def ramp_output(output: str) -> bool:
+    """Whether ``output`` reads a study of speed ramps (``transition:NAME``, ``up-share:FAMILY``)."""
+    return output.startswith(("transition:", "up-share:"))
+
+
+def share_values(windows, set_ids, output: str) -> np.ndarray:
+    """Per set of ``set_ids`` (in that order), the share of its up-going windows (``windows``: the ramp
+    study's table, one row per analysis window) whose footfall gait is in the family of ``output``
+    (``up-share:FAMILY``); NaN for a set without up-going windows."""
+    from quadgait.analysis.naming import family
+
+    check_output(output)
+    wanted = output.split(":", 1)[1]
+    up = windows[windows["direction"] == "up"]
+    hits = up.assign(hit=[family(g) == wanted for g in up["gait"]]).groupby("set_id")["hit"].mean()
+    return np.asarray([float(hits.get(i, np.nan)) for i in set_ids], np.float64)
 
 
 def transition_values(transitions, set_ids, output: str) -> np.ndarray:
@@ -86,10 +112,12 @@ def output_values(table, output: str, replicates: int, missing: float | None = N
 
     check_output(output)
     table = table.sort_values("set_id", kind="stable")
+    if ramp_output(output) and transitions is None:
+        raise SensitivityError(f"--output {output} needs a study of speed ramps (--ramp-speed LO:HI)")
     if output.startswith("transition:"):
-        if transitions is None:
-            raise SensitivityError(f"--output {output} needs a study of speed ramps (--ramp-speed LO:HI)")
         values = transition_values(transitions, sorted(table["set_id"].unique()), output)
+    elif output.startswith("up-share:"):
+        values = share_values(table, sorted(table["set_id"].unique()), output)
     elif output.startswith("family:"):
         wanted = output.split(":", 1)[1]
         values = np.asarray([family(g) == wanted for g in table["gait"]], np.float64)
