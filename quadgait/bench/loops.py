@@ -258,6 +258,19 @@ class Physics:
         }
 
 
+def home_state(m: Any, body: Any) -> np.ndarray:
+    """The full physics state of model ``m`` in the body's home pose, at rest (``mj_forward`` run)."""
+    import mujoco
+
+    d = mujoco.MjData(m)
+    d.qpos[:] = body.home_qpos
+    mujoco.mj_forward(m, d)
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    state = np.empty(mujoco.mj_stateSize(m, spec))
+    mujoco.mj_getState(m, d, state, spec)
+    return state
+
+
 def rollout_open_loop(body: Any, batch: int, steps: int, nthread: int, replay: np.ndarray | None = None) -> dict[str, Any]:
     """``mujoco.rollout`` open loop from B copies of the home pose on ``nthread`` threads.
 
@@ -267,12 +280,7 @@ def rollout_open_loop(body: Any, batch: int, steps: int, nthread: int, replay: n
     from mujoco import rollout as mj_rollout
 
     m = body.mj_model
-    d = mujoco.MjData(m)
-    d.qpos[:] = body.home_qpos
-    mujoco.mj_forward(m, d)
-    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
-    state0 = np.empty(mujoco.mj_stateSize(m, spec))
-    mujoco.mj_getState(m, d, state0, spec)
+    state0 = home_state(m, body)
     initial = np.tile(state0, (batch, 1))
     controls = {"zero": np.zeros((batch, steps, m.nu))}
     if replay is not None:
@@ -352,12 +360,7 @@ def batch_versus_rollout(body: Any, batch: int, steps: int, nthread: int, replay
     from quadgait.engines.mujoco_c import engine_model
 
     m = engine_model(body)
-    d = mujoco.MjData(m)
-    d.qpos[:] = body.home_qpos
-    mujoco.mj_forward(m, d)
-    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
-    state0 = np.empty(mujoco.mj_stateSize(m, spec))
-    mujoco.mj_getState(m, d, state0, spec)
+    state0 = home_state(m, body)
     qvel = slice(1 + m.nq, 1 + m.nq + m.nv)
     pool = mj_rollout.Rollout(nthread=nthread)
     datas = [mujoco.MjData(m) for _ in range(max(1, nthread))]
