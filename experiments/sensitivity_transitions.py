@@ -18,6 +18,7 @@ then end in ``_rN``.
 Usage: python experiments/sensitivity_transitions.py [--out runs/sens_ramp] [--samples 8]
        python experiments/sensitivity_transitions.py --narrow --samples 20 --chunk 110 --out runs/sens_narrow
        python experiments/sensitivity_transitions.py --narrow --samples 20 --replicates 3 --chunk 132 --out runs/sens_narrow_r3
+       (another --samples than 20 narrow, 8 wide: the files end in _sN too)
 """
 
 from __future__ import annotations
@@ -80,6 +81,8 @@ def main() -> None:
                                                fell=fell))
     DOCS.mkdir(parents=True, exist_ok=True)
     name = ("transitions_narrow" if args.narrow else "transitions") + (f"_r{args.replicates}" if args.replicates > 1 else "")
+    if args.samples != (20 if args.narrow else 8):  # the documented screens' trajectories keep the short names
+        name += f"_s{args.samples}"
     pd.concat(rows, ignore_index=True).to_csv(DOCS / f"{name}.csv", index=False, float_format="%.4g")
     sa.bar_chart(frames, DOCS / f"{name}.png")
     print(f"wrote {DOCS / (name + '.csv')} and {DOCS / (name + '.png')}")
