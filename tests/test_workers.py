@@ -71,8 +71,8 @@ def test_the_compiled_step_equals_its_numpy_source_step_by_step():
     values[:, list(PARAMETER_INFO).index("load_feedback_gain")] = np.linspace(0, 0.3, size)
     clock = np.array([[7.0, 1.0]])
     options = dict(mc._options(CONFIG))
-    expected = mc._part_step(body, CONFIG, m0, options)(state, nxt.copy(), sensordata, carry, values, clock)
-    kernel = mc._compiled_step(body, CONFIG, mc._options(CONFIG), state.shape[1], m0.nsensordata)
+    expected = mc._part_step(body, CONFIG, m0, options)[0](state, nxt.copy(), sensordata, carry, values, clock)
+    kernel = mc._compiled_step(body, CONFIG)
     got = [nxt.copy(), carry.copy(), np.zeros((size, m0.nu)), np.zeros((size, sample_layout.size), np.float32)]
     kernel(state, got[0], sensordata, carry.copy(), values, clock, *got)
     for name, want, have in zip(("state", "carry", "ctrl"), expected, got):

@@ -61,7 +61,7 @@ from quadgait.errors import BodyError, ConfigError
 from quadgait.execution import KERNELS, Execution
 from quadgait.execution import current as current_execution
 from quadgait.model import cpg
-from quadgait.model.controller import Sensors, make_controller, per_set
+from quadgait.model.controller import Sensors, make_controller
 from quadgait.model.params import PARAMETER_INFO, Params
 from quadgait.model.profile import Profile, values_over
 
@@ -202,21 +202,18 @@ def run(body: Body, config: Any, params: Params, seeds: np.ndarray, body_values:
     """
     execution = execution or current_execution()
     size = int(seeds.shape[0])
-    models = _models(body, config, body_values, size)
-    state = _start_states(models, np.asarray(home, np.float64))
-    c0 = initial_cpg(seeds, config.start)
-    fields = per_set(params)
+    models, state, c0, values = _prepare(body, config, params, seeds, body_values, home)
     n = max(1, min(threads or execution.workers or _cores(), size))
     bounds = np.linspace(0, size, n + 1).astype(int)
     parts = [slice(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])]
 
     def job(part: slice) -> tuple:
-        sub = type(fields)(**{f: getattr(fields, f)[part] for f in vars(fields)})
         own = None if profile is None else Profile(profile.times[part], {k: v[part] for k, v in profile.values.items()})
-        return (body, config, sub, cpg.CPGState(*(x[part] for x in c0)), models[part], state[part], own, execution.kernel)
+        return (body, config, values[part], cpg.CPGState(*(x[part] for x in c0)), models[part], state[part], own,
+                execution.kernel)
 
     if execution.kernel == "compiled":  # once, before the parts start (a process loads it from the disk cache)
-        _compiled_step(body, config, _options(config), state.shape[1], models[0].nsensordata)
+        _compiled_step(body, config)
     if execution.kind == "process":
         results = workers.map_parts(_run_part_in_worker, [job(p) for p in parts], n)
     elif n == 1:
@@ -236,15 +233,26 @@ def part_timings(body: Body, config: Any, params: Params, seeds: np.ndarray, ker
 
     For the benchmark's scaling model (``quadgait bench``; docs/performance.md, "Threads or processes").
     """
-    size = int(np.asarray(seeds).shape[0])
-    models = _models(body, config, {}, size)
-    state = _start_states(models, np.broadcast_to(body.home_qpos, (size, body.home_qpos.shape[0])))
+    seeds = np.asarray(seeds)
+    home = np.broadcast_to(body.home_qpos, (seeds.shape[0], body.home_qpos.shape[0]))
+    models, state, c0, values = _prepare(body, config, params, seeds, {}, home)
     out: dict[str, float] = {}
     if kernel == "compiled":
-        _compiled_step(body, config, _options(config), state.shape[1], models[0].nsensordata)
-    _run_part(body, config, per_set(params), initial_cpg(np.asarray(seeds), config.start), models, state,
-              kernel=kernel, timings=out)
+        _compiled_step(body, config)
+    _run_part(body, config, values, c0, models, state, kernel=kernel, timings=out)
     return out
+
+
+def _prepare(body: Body, config: Any, params: Params, seeds: np.ndarray, body_values: dict[str, np.ndarray],
+             home: np.ndarray) -> tuple[list[mujoco.MjModel], np.ndarray, cpg.CPGState, np.ndarray]:
+    """A batch's models, start states [B, nstate], CPG starts [B, 4] and parameter values [B, K] (the fields
+    of :data:`quadgait.model.params.PARAMETER_INFO`, in order: the step function's ``params``)."""
+    size = int(seeds.shape[0])
+    models = _models(body, config, body_values, size)
+    state = _start_states(models, np.asarray(home, np.float64))
+    values = np.stack([np.broadcast_to(np.asarray(getattr(params, f), np.float64), (size,)) for f in PARAMETER_INFO],
+                      axis=1)
+    return models, state, initial_cpg(seeds, config.start), values
 
 
 _WORKER_BODIES: dict[str, Body] = {}  # in a worker process: the first copy of each body received (its caches key on it)
@@ -293,7 +301,8 @@ def _take(x: Any, index: np.ndarray, xp: Any) -> Any:
 def _part_step(body: Body, config: Any, m0: mujoco.MjModel, options: dict[str, Any]):
     """The part's step between two physics calls, for one set ([n] vectors) or a part ([P, n]), NumPy or JAX.
 
-    ``step(state, nxt, sensordata, carry, params, clock) -> (nxt, carry, ctrl, sample)``: the
+    Returns ``(step, update)``. ``step(state, nxt, sensordata, carry, params, clock) -> (nxt, carry, ctrl,
+    sample)``: the
     stepped state ``nxt`` after the physics of step n (``clock`` = [n, in window]), the state
     ``state`` before it, its sensors, the carried controller and bookkeeping (:data:`CARRY` of
     :func:`_layouts`) and the parameters of the next update (:data:`quadgait.model.params.PARAMETER_INFO`
@@ -301,6 +310,8 @@ def _part_step(body: Body, config: Any, m0: mujoco.MjModel, options: dict[str, A
     warmstart, the work, the fall rule, the record rule's sample, and the controller's next
     update (Eqs. 1-10: the CPG state, ``ctrl`` for step n + 1). Written once: the NumPy loop
     calls it on the part, :mod:`quadgait.engines.kernels` compiles it for one set.
+    ``update(state, load, c, params) -> (c_next, command, ctrl)`` is that controller update alone
+    (the first one, before any physics, reads zero loads).
     """
     dt = float(m0.opt.timestep)
     nq, nv = m0.nq, m0.nv
@@ -317,6 +328,16 @@ def _part_step(body: Body, config: Any, m0: mujoco.MjModel, options: dict[str, A
     controller = make_controller(None, **options)
     cos_tilt = math.cos(config.fall_tilt)
     box = trunk_box(body)
+
+    def update(state, load, c, params):
+        xp = cpg.namespace(state, load, c, params)
+        p = Params(**{name: params[..., i:i + 1] for i, name in enumerate(names)})
+        sensors = Sensors(_take(state, hip_q, xp), _take(state, hip_v, xp), _take(state, knee_q, xp),
+                          _take(state, knee_v, xp), load)
+        c_next, command = controller.apply(c, sensors, dt, p)  # Eqs. (1)-(10), feed2
+        both = xp.concatenate([command.hip_torque, command.knee_force], axis=-1)
+        ctrl = _take(both, actuators, xp) if not np.array_equal(actuators, np.arange(8)) else both
+        return c_next, command, ctrl
 
     def step(state, nxt, sensordata, carry, params, clock):
         xp = cpg.namespace(state, nxt, sensordata, carry, params, clock)
@@ -345,19 +366,15 @@ def _part_step(body: Body, config: Any, m0: mujoco.MjModel, options: dict[str, A
         on_floor = (sensordata[..., trunk_col] > CONTACT_FORCE_MIN) & ok[..., 0]
         down = fallen(qpos[..., 2], qpos[..., 3:7], on_floor, box, config.fall_height, cos_tilt)[..., None]  # the fall rule
         fell = xp.where(down & (k["fell"] < 0), n, k["fell"])
-        hip = _take(nxt, hip_q, xp)
-        sample = sample_layout.pack(xp, **record_sample(feet_new, c_new, load_new, qpos, hip, config, xp))  # the record rule
-        p = Params(**{name: params[..., i:i + 1] for i, name in enumerate(names)})
-        sensors = Sensors(hip, _take(nxt, hip_v, xp), _take(nxt, knee_q, xp), _take(nxt, knee_v, xp), load_new)
-        c_next, command = controller.apply(c_new, sensors, dt, p)  # Eqs. (1)-(10), feed2
-        both = xp.concatenate([command.hip_torque, command.knee_force], axis=-1)
-        ctrl = _take(both, actuators, xp) if not np.array_equal(actuators, np.arange(8)) else both
+        sample = sample_layout.pack(xp, **record_sample(feet_new, c_new, load_new, qpos, _take(nxt, hip_q, xp), config,
+                                                        xp))  # the record rule
+        c_next, command, ctrl = update(nxt, load_new, c_new, params)
         carry = carry_layout.pack(xp, cpg=xp.concatenate(list(c_new), axis=-1), cpg_next=xp.concatenate(list(c_next), axis=-1),
                                   tau=command.hip_torque, force=command.knee_force, feet=feet_new, load=load_new,
                                   warm=warm, work=work, fell=fell, diverged=diverged)
         return nxt, carry, ctrl, sample
 
-    return step
+    return step, update
 
 
 def _layouts(nq: int, nv: int, config: Any) -> tuple[_Layout, _Layout]:
@@ -370,31 +387,34 @@ def _layouts(nq: int, nv: int, config: Any) -> tuple[_Layout, _Layout]:
 _COMPILE_LOCK = threading.Lock()
 
 
-def _compiled_step(body: Body, config: Any, options: tuple, nstate: int, nsensor: int):
+def _compiled_step(body: Body, config: Any):
     """:func:`_cached_step` under a lock: the threads of one run share one compilation."""
     with _COMPILE_LOCK:
-        return _cached_step(body, config, options, nstate, nsensor)
+        return _cached_step(body, config)
 
 
 @functools.lru_cache(maxsize=16)
-def _cached_step(body: Body, config: Any, options: tuple, nstate: int, nsensor: int):
-    """The numba kernel of :func:`_part_step` for one set (:func:`quadgait.engines.kernels.compile_kernel`)."""
+def _cached_step(body: Body, config: Any):
+    """The numba kernel of :func:`_part_step` for one set (:func:`quadgait.engines.kernels.compile_kernel`);
+    every body variant has the engine model's sizes."""
     from quadgait.engines.kernels import compile_kernel
 
     m0 = engine_model(body)
     carry_layout, _ = _layouts(m0.nq, m0.nv, config)
-    step = _part_step(body, config, m0, dict(options))
-    example = (np.zeros(nstate), np.zeros(nstate), np.zeros(nsensor), np.zeros(carry_layout.size),
+    step, _ = _part_step(body, config, m0, dict(_options(config)))
+    nstate = mujoco.mj_stateSize(m0, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+    example = (np.zeros(nstate), np.zeros(nstate), np.zeros(m0.nsensordata), np.zeros(carry_layout.size),
                np.ones(len(PARAMETER_INFO)), np.zeros(2))
     return compile_kernel(step, example, shared=(False, False, False, False, False, True), name="part_step",
                           output_dtypes=(np.float64, np.float64, np.float64, np.float32))  # the sample: float32 as recorded
 
 
-def _run_part(body: Body, config: Any, params: Params, c: cpg.CPGState, models: list[mujoco.MjModel],
+def _run_part(body: Body, config: Any, values: np.ndarray, c: cpg.CPGState, models: list[mujoco.MjModel],
               state: np.ndarray, profile: Profile | None = None,
               kernel: str = "compiled", timings: dict[str, float] | None = None
               ) -> tuple[Any, np.ndarray, np.ndarray, np.ndarray]:
-    """The closed loop of one part of the batch on the calling thread (see :func:`run`).
+    """The closed loop of one part of the batch on the calling thread (see :func:`run`); ``values``: its
+    parameters [P, K] (:func:`_prepare`).
 
     ``timings``: a dict that receives the loop's seconds in physics calls, in the step function and
     in the rest (:func:`part_timings`).
@@ -412,9 +432,8 @@ def _run_part(body: Body, config: Any, params: Params, c: cpg.CPGState, models: 
     nq, nv, nu = m0.nq, m0.nv, m0.nu
     options = dict(_options(config))
     carry_layout, sample_layout = _layouts(nq, nv, config)
-    names = list(PARAMETER_INFO)
-    param_cols = {name: i for i, name in enumerate(names)}
-    values = np.ascontiguousarray(np.stack([np.asarray(getattr(params, f), np.float64)[:, 0] for f in names], axis=1))
+    param_cols = {name: i for i, name in enumerate(PARAMETER_INFO)}
+    values = np.array(values, np.float64)  # its own copy: a profile writes each update's values into it
 
     state = np.ascontiguousarray(state)
     nxt = np.empty_like(state)
@@ -428,13 +447,14 @@ def _run_part(body: Body, config: Any, params: Params, c: cpg.CPGState, models: 
     # The first update reads zero loads, as in the MJX engine; every later one is the step function's.
     slot = carry_layout.slices
     carry[:, slot["fell"]] = carry[:, slot["diverged"]] = -1.0
-    first = _first_update(body, m0, state, c, values, names, options)
-    carry[:, slot["cpg"]], carry[:, slot["cpg_next"]], carry[:, slot["tau"]], carry[:, slot["force"]], ctrl[:, 0] = first
+    step_numpy, update = _part_step(body, config, m0, options)
+    c_first, command, ctrl[:, 0] = update(state, np.zeros((size, 4)), c, values)
+    carry[:, slot["cpg"]] = np.concatenate(list(c), axis=1)
+    carry[:, slot["cpg_next"]] = np.concatenate(list(c_first), axis=1)
+    carry[:, slot["tau"]], carry[:, slot["force"]] = command.hip_torque, command.knee_force
     if kernel == "compiled":
-        compiled = _compiled_step(body, config, _options(config), state.shape[1], m0.nsensordata)
-        step = compiled.function
+        step = _compiled_step(body, config).function
     else:
-        step_numpy = _part_step(body, config, m0, options)
 
         def step(state, nxt, sensordata, carry, params, clock, nxt_out, carry_out, ctrl_out, sample_out):
             out = step_numpy(state, nxt, sensordata, carry, params, clock)
@@ -492,22 +512,6 @@ def _run_part(body: Body, config: Any, params: Params, c: cpg.CPGState, models: 
     fell_step = carry[:, slot["fell"]][:, 0].astype(np.int64)
     div_step = carry[:, slot["diverged"]][:, 0].astype(np.int64)
     return recording, fell_step, div_step, carry[:, slot["work"]].sum(axis=1) * dt
-
-
-def _first_update(body: Body, m0: mujoco.MjModel, state: np.ndarray, c: cpg.CPGState, values: np.ndarray,
-                  names: list[str], options: dict[str, Any]) -> tuple[np.ndarray, ...]:
-    """The controller's first update (zero loads) in NumPy: (CPG state, its update, tau, F, ctrl) of step 1."""
-    qpos_at = mujoco.mj_stateSize(m0, mujoco.mjtState.mjSTATE_TIME)
-    qvel_at = qpos_at + m0.nq
-    p = Params(**{name: values[:, i:i + 1] for i, name in enumerate(names)})
-    sensors = Sensors(state[:, qpos_at + body.hip_qpos], state[:, qvel_at + body.hip_dof], state[:, qpos_at + body.knee_qpos],
-                      state[:, qvel_at + body.knee_dof], np.zeros((state.shape[0], 4)))
-    c_new, command = make_controller(None, **options).apply(c, sensors, float(m0.opt.timestep), p)
-    ctrl = np.zeros((state.shape[0], m0.nu))
-    ctrl[:, body.hip_actuator] = command.hip_torque
-    ctrl[:, body.knee_actuator] = command.knee_force
-    return (np.concatenate(list(c), axis=1), np.concatenate(list(c_new), axis=1), command.hip_torque,
-            command.knee_force, ctrl)
 
 
 def _index(index: np.ndarray) -> slice | np.ndarray:

@@ -55,17 +55,13 @@ def check_output(output: str) -> None:
     :data:`TRANSITIONS`, before anything runs (a column name is checked against the table, once it exists)."""
     from quadgait.analysis.naming import GAIT_NAMES, family
 
-    if output.startswith("family:"):
+    if output.startswith(("family:", "up-share:")):
         known = sorted({family(g) for g in GAIT_NAMES})
         if output.split(":", 1)[1] not in known:
             raise SensitivityError(f"unknown gait family in --output {output!r}; known: {', '.join(known)}")
     if output.startswith("transition:") and output.split(":", 1)[1] not in TRANSITIONS:
         raise SensitivityError(f"unknown transition in --output {output!r}; known: "
                                f"{', '.join('transition:' + n for n in TRANSITIONS)}")
-    if output.startswith("up-share:"):
-        known = sorted({family(g) for g in GAIT_NAMES})
-        if output.split(":", 1)[1] not in known:
-            raise SensitivityError(f"unknown gait family in --output {output!r}; known: {', '.join(known)}")
 
 
 def ramp_output(output: str) -> bool:
